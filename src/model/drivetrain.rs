@@ -397,6 +397,8 @@ impl Drivetrain {
     }
 
     /// Advances `state` by `duration_s` with constant inputs and decision.
+    /// Without leakage this is the closed-form step of [`exact`], the one the
+    /// optimiser evaluates; with leakage the RK4 phases.
     pub fn advance(
         &self,
         state: &mut State,
@@ -404,51 +406,24 @@ impl Drivetrain {
         decision: &Decision,
         duration_s: f64,
     ) {
-        let end = self.step_from(
-            state.gas_volume_m3,
-            state.stored_energy_j,
-            inputs,
-            decision,
-            duration_s,
-        );
-        state.gas_volume_m3 = end.volume_m3;
-        state.stored_energy_j = end.energy_j;
-        state.energy.accumulate(&end.flows);
-    }
-
-    /// The step function behind [`Drivetrain::advance`]: from gas volume
-    /// `volume_m3` holding `energy_j` (`= energy_at(volume_m3)`), where the
-    /// gas is after `duration_s` with constant inputs and decision, and the
-    /// energy flows of the step. Without leakage it runs the closed-form
-    /// step of [`exact`]; with leakage the RK4 phases.
-    pub fn step_from(
-        &self,
-        volume_m3: f64,
-        energy_j: f64,
-        inputs: &Inputs,
-        decision: &Decision,
-        duration_s: f64,
-    ) -> StepOutcome {
         if duration_s <= 0.0 {
-            return StepOutcome {
-                volume_m3,
-                energy_j,
-                flows: Energies::default(),
-            };
+            return;
         }
         if self.params.leakage_m3_per_s_per_pa == 0.0 {
-            return self.exact_advance(volume_m3, energy_j, inputs, decision, duration_s);
+            (state.gas_volume_m3, state.stored_energy_j) = self.exact_advance(
+                state.gas_volume_m3,
+                state.stored_energy_j,
+                inputs,
+                decision,
+                duration_s,
+                &mut state.energy,
+            );
+            return;
         }
-        let mut state = State {
-            gas_volume_m3: volume_m3,
-            stored_energy_j: energy_j,
-            energy: Energies::default(),
-            control: ControlMemory::default(),
-        };
         let wheel_power = inputs.torque_demand_nm * inputs.speed_mps / self.params.tire_radius_m;
         let demanded_j = wheel_power.abs() * duration_s;
         let exchanged_j = match self.engagement(inputs, decision) {
-            Ok(e) => self.run_phases(&mut state, &e, duration_s),
+            Ok(e) => self.run_phases(state, &e, duration_s),
             Err(_) => 0.0,
         };
         // What the PHHS does not take or give is left to the brakes or the motor.
@@ -461,6 +436,27 @@ impl Drivetrain {
             en.traction_j += demanded_j;
             en.motor_j += left_j;
         }
+    }
+
+    /// The step function of [`Drivetrain::advance`] without a state to
+    /// update: from gas volume `volume_m3` holding `energy_j`
+    /// (`= energy_at(volume_m3)`), where the gas is after `duration_s` with
+    /// constant inputs and decision, and the energy flows of the step.
+    pub fn step_from(
+        &self,
+        volume_m3: f64,
+        energy_j: f64,
+        inputs: &Inputs,
+        decision: &Decision,
+        duration_s: f64,
+    ) -> StepOutcome {
+        let mut state = State {
+            gas_volume_m3: volume_m3,
+            stored_energy_j: energy_j,
+            energy: Energies::default(),
+            control: ControlMemory::default(),
+        };
+        self.advance(&mut state, inputs, decision, duration_s);
         StepOutcome {
             volume_m3: state.gas_volume_m3,
             energy_j: state.stored_energy_j,

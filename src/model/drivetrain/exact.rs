@@ -16,7 +16,7 @@
 //! `advance` runs the three in order, so a caller that does the same gets the
 //! same numbers bit for bit.
 
-use super::{Decision, Direction, Drivetrain, Energies, Engagement, Gas, Mode, StepOutcome};
+use super::{Decision, Direction, Drivetrain, Energies, Engagement, Gas, Mode};
 use crate::model::params::Inputs;
 
 /// An engaged step without leakage: everything that does not depend on the
@@ -121,6 +121,7 @@ impl Drivetrain {
     }
 
     /// Where `step` ends from gas volume `volume_m3` holding `energy_j`.
+    #[inline]
     pub fn step_end(&self, step: &ExactStep, volume_m3: f64, energy_j: f64) -> StepEnd {
         match self.course(step, volume_m3, energy_j) {
             Course::AtWindowEnd => StepEnd::Known {
@@ -141,15 +142,16 @@ impl Drivetrain {
     /// `p > p_switch` and displacement-limited from there, until depleted.
     /// Each test is a threshold in the start volume, so along ascending start
     /// volumes the courses come in the order [`Course::rank`] gives.
+    #[inline]
     pub fn course(&self, step: &ExactStep, volume_m3: f64, energy_j: f64) -> Course {
         let acc = &self.accumulator;
         let e = &step.engagement;
-        let pressure = acc.pressure_from(volume_m3, energy_j);
+        let pressure = || acc.pressure_from(volume_m3, energy_j);
         match e.direction {
             Direction::Pumping => {
                 if volume_m3 <= acc.full_volume_m3 {
                     Course::AtWindowEnd
-                } else if pressure >= e.switch_pressure_pa {
+                } else if pressure() >= e.switch_pressure_pa {
                     Course::TorqueLimited
                 } else if volume_m3 - self.switch_gas(step).volume_m3 > step.travel_m3() {
                     Course::DisplacementLimited
@@ -160,7 +162,7 @@ impl Drivetrain {
             Direction::Motoring => {
                 if volume_m3 >= acc.empty_volume_m3 {
                     Course::AtWindowEnd
-                } else if pressure <= e.switch_pressure_pa {
+                } else if pressure() <= e.switch_pressure_pa {
                     Course::DisplacementLimited
                 } else if energy_j - self.switch_gas(step).energy_j > step.energy_change_j() {
                     Course::TorqueLimited
@@ -284,10 +286,8 @@ impl Drivetrain {
         (gas.volume_m3, gas.energy_j)
     }
 
-    /// The energy flows of one step from zero: the demand at the wheels and,
-    /// when `step` is engaged, the exchange that took the stored energy from
-    /// `start_energy_j` to `end_energy_j`; what the PHHS does not take or give
-    /// is left to the brakes or the motor.
+    /// The energy flows of one step, from zero (see
+    /// [`Drivetrain::add_step_energies`]).
     pub fn step_energies(
         &self,
         inputs: &Inputs,
@@ -297,42 +297,63 @@ impl Drivetrain {
         end_energy_j: f64,
     ) -> Energies {
         let mut delta = Energies::default();
+        self.add_step_energies(
+            inputs,
+            duration_s,
+            step,
+            start_energy_j,
+            end_energy_j,
+            &mut delta,
+        );
+        delta
+    }
+
+    /// Adds the energy flows of one step to `energy`: the demand at the
+    /// wheels and, when `step` is engaged, the exchange that took the stored
+    /// energy from `start_energy_j` to `end_energy_j`; what the PHHS does not
+    /// take or give is left to the brakes or the motor.
+    pub fn add_step_energies(
+        &self,
+        inputs: &Inputs,
+        duration_s: f64,
+        step: Option<&ExactStep>,
+        start_energy_j: f64,
+        end_energy_j: f64,
+        energy: &mut Energies,
+    ) {
         let wheel_power = inputs.torque_demand_nm * inputs.speed_mps / self.params.tire_radius_m;
         let demanded_j = wheel_power.abs() * duration_s;
-        if wheel_power < 0.0 {
-            delta.braking_j = demanded_j;
-        } else {
-            delta.traction_j = demanded_j;
-        }
         let eta = self.params.pump_efficiency;
         let stored_change_j = end_energy_j - start_energy_j;
         let exchanged_j = match step.map(|s| s.engagement.direction) {
             None => 0.0,
             Some(Direction::Pumping) => {
                 let shaft_j = stored_change_j / eta;
-                delta.recovered_j = stored_change_j;
-                delta.losses_j = shaft_j - stored_change_j;
+                energy.recovered_j += stored_change_j;
+                energy.losses_j += shaft_j - stored_change_j;
                 shaft_j
             }
             Some(Direction::Motoring) => {
                 let drawn_j = -stored_change_j;
                 let delivered_j = drawn_j * eta;
-                delta.discharged_j = drawn_j;
-                delta.reused_j = delivered_j;
-                delta.losses_j = drawn_j - delivered_j;
+                energy.discharged_j += drawn_j;
+                energy.reused_j += delivered_j;
+                energy.losses_j += drawn_j - delivered_j;
                 delivered_j
             }
         };
         let residual_j = (demanded_j - exchanged_j).max(0.0);
         if wheel_power < 0.0 {
-            delta.friction_j = residual_j;
+            energy.braking_j += demanded_j;
+            energy.friction_j += residual_j;
         } else {
-            delta.motor_j = residual_j;
+            energy.traction_j += demanded_j;
+            energy.motor_j += residual_j;
         }
-        delta
     }
 
-    /// One leakage-free step from gas volume `volume_m3` holding `energy_j`.
+    /// One leakage-free step from gas volume `volume_m3` holding `energy_j`:
+    /// the gas it ends at; its energy flows are added to `flows`.
     pub(super) fn exact_advance(
         &self,
         volume_m3: f64,
@@ -340,28 +361,26 @@ impl Drivetrain {
         inputs: &Inputs,
         decision: &Decision,
         duration_s: f64,
-    ) -> StepOutcome {
+        flows: &mut Energies,
+    ) -> (f64, f64) {
         match self.exact_step(inputs, decision, duration_s) {
             Ok(step) => {
                 let (end_volume, end_energy) =
                     self.finish(self.step_end(&step, volume_m3, energy_j));
-                StepOutcome {
-                    volume_m3: end_volume,
-                    energy_j: end_energy,
-                    flows: self.step_energies(
-                        inputs,
-                        duration_s,
-                        Some(&step),
-                        energy_j,
-                        end_energy,
-                    ),
-                }
+                self.add_step_energies(
+                    inputs,
+                    duration_s,
+                    Some(&step),
+                    energy_j,
+                    end_energy,
+                    flows,
+                );
+                (end_volume, end_energy)
             }
-            Err(_) => StepOutcome {
-                volume_m3,
-                energy_j,
-                flows: self.step_energies(inputs, duration_s, None, 0.0, 0.0),
-            },
+            Err(_) => {
+                self.add_step_energies(inputs, duration_s, None, 0.0, 0.0, flows);
+                (volume_m3, energy_j)
+            }
         }
     }
 }
