@@ -48,6 +48,15 @@ def items(results):
          "gives, and relatively more so at the lower speed.",
          f"A leakage Q_leak = k p while the pump is engaged, with k = {k:.4e} m3/(s Pa) fitted to both pressures "
          f"(within {bench['tolerance_pa'] / 1e6:.2f} MPa: {'yes' if bench['fit_within_tolerance'] else 'no'})."),
+        ("What Table 2's \"final pressure\" is",
+         "Not defined. With any pressure-driven loss the pressure peaks shortly before the flywheel stops and "
+         "falls back a little as the pump's flow vanishes.",
+         "The pressure at standstill (the FMU stops leaking when the pump stops turning); the peak is tabulated "
+         "beside it."),
+        ("What a higher final pressure means (Section 4.2)",
+         "The paper reads the higher final accumulator pressure with DP as better energy recovery.",
+         "The report shows the final pressure of each strategy and objective; energy still stored when a cycle "
+         "ends has not been given back to the vehicle, so it is reported separately and not credited."),
         ("Whether the pump brakes the flywheel to standstill",
          "Not stated; Figs 8-9 end at standstill.",
          "The bench sets control.minSpeed = 0, so the pump brakes until the flywheel stops; the vehicle keeps "
@@ -86,8 +95,8 @@ def items(results):
         ("What Table 4 measures",
          "\"The amount of electricity consumed\" without a unit; the last column is headed \"growth rate\" but is a "
          f"saving; the UDDS saving is printed as {100 * paper.TABLE4_PRINTED_SAVING['udds']:g} %.",
-         f"Computed from the printed values the savings are {100 * saving['jp1015']:.1f} % and "
-         f"{100 * saving['udds']:.1f} %. The report gives kWh, Ah at {paper.BATTERY_VOLTAGE_V:g} V and the fraction "
+         f"Computed from the printed values the savings are {100 * saving['jp1015']:.2f} % and "
+         f"{100 * saving['udds']:.2f} %. The report gives kWh, Ah at {paper.BATTERY_VOLTAGE_V:g} V and the fraction "
          f"of the {paper.BATTERY_CAPACITY_AH:g} Ah capacity; "
          "see the vehicle section for which unit the paper's numbers fit."),
         ("\"PHEV\" in Table 4",
@@ -102,7 +111,8 @@ def items(results):
         ("Vehicle control",
          "ADVISOR is forward-facing (a driver model tracks the cycle, Section 4.2); the DP needs the demand per "
          "stage in advance.",
-         "A backward model: the cycle is followed exactly and the demand per 1 s stage comes from eq. 8."),
+         "A backward model: the cycle is followed exactly and the demand of each stage between two samples of the "
+         "cycle comes from eq. 8."),
     ]
 
 
