@@ -1,95 +1,158 @@
 //! `cargo xtask demo`: builds the FMU, loads the library packed inside it
 //! through the FMI 2.0 ABI and drives it over UDDS and JP 10-15 with the
-//! paper's fixed rule (no DP), printing the energy table.
+//! paper's fixed rule (no DP), the baked DP optimum (`dpSchedule`) and the
+//! DP-derived policy (`dpPolicy`), printing the paper's comparison (its
+//! Tables 3-4): recovered and reused energy, their efficiencies and the EV's
+//! battery energy. Every FMU run is checked against the optimiser's own run
+//! of the same strategy in process, and its energy balance must close.
 
 use std::fs;
 use std::io;
 use std::path::Path;
 
+use phhs::dp::bake::{BAKED_OBJECTIVE, BAKED_STAGE_S};
+use phhs::dp::forward::{
+    dp_forward, fixed, paper_fixed_decision, policy_run, run_with, StageStart,
+};
+use phhs::dp::{solve, Problem, Run, DEFAULT_GRID_POINTS};
 use phhs::model::cycles::SpeedTrace;
-use phhs::model::vehicle::{RoadLoad, Stage};
-use phhs::model::{ControlMode, Cycle, Energies, Model, Params};
+use phhs::model::tables::baked_policy;
+use phhs::model::tables::objective::ElectricVehicle;
+use phhs::model::{ControlMode, Cycle, Decision, Params, State};
 
+use crate::dp_cli::{self, ev_alone_row, strategy_row, COMPARISON_HEADER};
 use crate::host::{Fmu, Instance};
 use crate::model_xml::ScalarType;
 use crate::package;
 use crate::workspace::{self, display};
 
-/// One drive cycle with the paper's baseline "without DP" setting.
-struct Case {
-    cycle: Cycle,
-    label: &'static str,
-    displacement_m3_per_rev: f64,
-    ratio: f64,
-}
-
-/// Paper, Section 4.2: 0.035 L/rev on UDDS and 0.02 L/rev on 10-15, ratio 2.5.
-const CASES: [Case; 2] = [
-    Case {
-        cycle: Cycle::Udds,
-        label: "UDDS",
-        displacement_m3_per_rev: 0.035e-3,
-        ratio: 2.5,
-    },
-    Case {
-        cycle: Cycle::Jp1015,
-        label: "JP 10-15",
-        displacement_m3_per_rev: 0.02e-3,
-        ratio: 2.5,
-    },
-];
-
-/// Relative tolerance of the energy balance and of the FMU-versus-model check.
+/// Relative tolerance of the energy balance, and of the FMU against the
+/// optimiser where both take the same decisions by the same step function.
 const RELATIVE_TOLERANCE: f64 = 1e-9;
 
-/// Outputs read back at the end of a cycle, in this order.
-const ENERGY_OUTPUTS: [&str; 5] = [
-    "energy.braking",
-    "energy.recovered",
-    "energy.reused",
-    "energy.friction",
-    "energy.losses",
-];
+/// The FMU in `dpSchedule` must reproduce the optimiser's recovered and
+/// reused energy within 0.5 %: its cost-to-go is baked to 16 bits, the
+/// optimiser's forward pass uses the full-precision one.
+const SCHEDULE_TOLERANCE: f64 = 5e-3;
 
-/// What a run over one cycle produced.
-struct CycleResult {
-    label: &'static str,
-    braking_j: f64,
-    recovered_j: f64,
-    reused_j: f64,
-    friction_j: f64,
-    losses_j: f64,
-    recovery_efficiency: f64,
+/// A controller the demo runs the FMU with.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Strategy {
+    /// The paper's rule without DP (section 4.2).
+    Fixed,
+    /// The baked DP optimum of the cycle, closed loop in the state.
+    Schedule,
+    /// The DP-derived state feedback, which needs no cycle.
+    Policy,
+}
+
+impl Strategy {
+    const ALL: [Strategy; 3] = [Strategy::Fixed, Strategy::Schedule, Strategy::Policy];
+
+    fn mode(self) -> ControlMode {
+        match self {
+            Strategy::Fixed => ControlMode::Fixed,
+            Strategy::Schedule => ControlMode::DpSchedule,
+            Strategy::Policy => ControlMode::DpPolicy,
+        }
+    }
+
+    fn label(self) -> &'static str {
+        match self {
+            Strategy::Fixed => "fixed (paper)",
+            Strategy::Schedule => "dpSchedule",
+            Strategy::Policy => "dpPolicy",
+        }
+    }
+
+    /// The optimiser's run the FMU is checked against.
+    fn reference(self) -> &'static str {
+        match self {
+            Strategy::Fixed => "fixed rule",
+            Strategy::Schedule => "DP forward pass",
+            Strategy::Policy => "policy",
+        }
+    }
+
+    fn tolerance(self) -> f64 {
+        match self {
+            Strategy::Schedule => SCHEDULE_TOLERANCE,
+            Strategy::Fixed | Strategy::Policy => RELATIVE_TOLERANCE,
+        }
+    }
+}
+
+fn cycle_label(cycle: Cycle) -> &'static str {
+    match cycle {
+        Cycle::Udds => "UDDS",
+        Cycle::Jp1015 => "JP 10-15",
+    }
+}
+
+/// What one FMU run over a cycle produced.
+struct FmuRun {
+    /// The FMU's outputs at the end of every stage, totalled by the
+    /// optimiser's own bookkeeping (`forward::run_with`): the same battery
+    /// model, the same EV alone.
+    run: Run,
     start_energy_j: f64,
     end_energy_j: f64,
     end_pressure_pa: f64,
-    /// Seconds spent in each `phhs.mode` (0..=5) at the start of a step.
+    /// Seconds spent in each `phhs.mode` (0..=5) at the start of a stage.
     mode_seconds: [f64; 6],
-    /// The same cycle stepped through the in-process model.
-    model: Energies,
 }
 
-impl CycleResult {
-    /// `braking - friction - losses - reused` against the change of stored energy.
+impl FmuRun {
+    /// `braking - friction - losses - reused` against the change of
+    /// `accumulator.energy`.
     fn balance_error_j(&self) -> f64 {
-        let implied = self.braking_j - self.friction_j - self.losses_j - self.reused_j;
-        implied - (self.end_energy_j - self.start_energy_j)
+        self.run.totals.energy.implied_storage_change_j()
+            - (self.end_energy_j - self.start_energy_j)
     }
 
-    /// Largest relative difference between the FMU's energies and the model's.
-    fn model_difference(&self) -> f64 {
-        let pairs = [
-            (self.braking_j, self.model.braking_j),
-            (self.recovered_j, self.model.recovered_j),
-            (self.reused_j, self.model.reused_j),
-            (self.friction_j, self.model.friction_j),
-            (self.losses_j, self.model.losses_j),
-        ];
-        pairs
-            .iter()
-            .map(|(fmu, model)| (fmu - model).abs() / model.abs().max(1.0))
-            .fold(0.0, f64::max)
+    fn balanced(&self) -> bool {
+        let scale = self.run.totals.energy.braking_j.max(1.0);
+        self.balance_error_j().abs() <= RELATIVE_TOLERANCE * scale
     }
+}
+
+/// `measured` relative to `expected` (signed), against at least 1 J.
+fn relative_difference(measured: f64, expected: f64) -> f64 {
+    (measured - expected) / expected.abs().max(1.0)
+}
+
+/// One strategy on one cycle: the FMU against the optimiser.
+struct Comparison {
+    strategy: Strategy,
+    fmu: FmuRun,
+    /// The optimiser's run of the same strategy, in process.
+    expected: Run,
+}
+
+impl Comparison {
+    /// Relative differences of the FMU's recovered, reused and battery
+    /// energy from the optimiser's.
+    fn differences(&self) -> [f64; 3] {
+        let (fmu, expected) = (&self.fmu.run.totals, &self.expected.totals);
+        [
+            relative_difference(fmu.energy.recovered_j, expected.energy.recovered_j),
+            relative_difference(fmu.energy.reused_j, expected.energy.reused_j),
+            relative_difference(fmu.battery_j, expected.battery_j),
+        ]
+    }
+
+    fn agrees(&self) -> bool {
+        let tolerance = self.strategy.tolerance();
+        self.differences().iter().all(|d| d.abs() <= tolerance)
+    }
+}
+
+/// The three strategies on one cycle.
+struct CycleRuns {
+    cycle: Cycle,
+    /// The EV of the battery energy.
+    ev: ElectricVehicle,
+    comparisons: Vec<Comparison>,
 }
 
 pub fn run(args: &[String]) -> Result<(), String> {
@@ -110,12 +173,13 @@ pub fn run(args: &[String]) -> Result<(), String> {
         display(&unpacked.join(package::BINARY_ENTRY)),
         fmu.description.guid
     );
-    let results = CASES
+    let cycles = Cycle::ALL
         .iter()
-        .map(|case| run_case(&fmu, case, verbose))
+        .map(|&cycle| run_cycle(&fmu, cycle, verbose))
         .collect::<Result<Vec<_>, _>>()?;
-    print_table(&results);
-    print_checks(&results)
+    print_comparison(&cycles);
+    print_details(&cycles);
+    print_checks(&cycles)
 }
 
 /// Extracts the FMU archive into `dir`, replacing what was there.
@@ -163,170 +227,421 @@ fn log_categories(fmu: &Fmu, verbose: bool) -> Vec<&str> {
         .collect()
 }
 
-fn run_case(fmu: &Fmu, case: &Case, verbose: bool) -> Result<CycleResult, String> {
-    let trace = SpeedTrace::builtin(case.cycle);
-    let stages = RoadLoad::default().stages(&trace);
-    let instance = fmu.instantiate(&format!("demo-{}", case.cycle.name()))?;
-    instance.set_debug_logging(&log_categories(fmu, verbose))?;
-    instance.set_enumeration_by_name("control.mode", "fixed")?;
-    instance.set_reals_by_name(&[
-        ("control.fixedDisplacement", case.displacement_m3_per_rev),
-        ("control.fixedRatio", case.ratio),
-    ])?;
-    instance.setup_experiment(0.0, Some(trace.duration_s()))?;
-    instance.enter_initialization_mode()?;
-    instance.exit_initialization_mode()?;
-    let start_energy_j = instance.get_reals_by_name(&["accumulator.energy"])?[0];
-    let mode_seconds = drive(fmu, &instance, &stages)?;
-    let energies = instance.get_reals_by_name(&ENERGY_OUTPUTS)?;
-    let state = instance.get_reals_by_name(&[
-        "accumulator.energy",
-        "accumulator.pressure",
-        "energy.recoveryEfficiency",
-    ])?;
-    instance.terminate()?;
-    Ok(CycleResult {
-        label: case.label,
-        braking_j: energies[0],
-        recovered_j: energies[1],
-        reused_j: energies[2],
-        friction_j: energies[3],
-        losses_j: energies[4],
-        start_energy_j,
-        end_energy_j: state[0],
-        end_pressure_pa: state[1],
-        recovery_efficiency: state[2],
-        mode_seconds,
-        model: run_model(case, &stages),
+/// Runs the FMU with every strategy on `cycle`, and the optimiser beside it.
+fn run_cycle(fmu: &Fmu, cycle: Cycle, verbose: bool) -> Result<CycleRuns, String> {
+    // The problem the tables were baked from: the cycle's stage inputs, the
+    // EV, the options.
+    let problem = Problem::for_cycle(
+        &Params::default(),
+        &SpeedTrace::builtin(cycle),
+        BAKED_STAGE_S,
+        DEFAULT_GRID_POINTS,
+        BAKED_OBJECTIVE,
+    )?;
+    let comparisons = Strategy::ALL
+        .iter()
+        .map(|&strategy| {
+            Ok(Comparison {
+                strategy,
+                fmu: run_fmu(fmu, &problem, cycle, strategy, verbose)?,
+                expected: optimiser_run(&problem, cycle, strategy)?,
+            })
+        })
+        .collect::<Result<Vec<_>, String>>()?;
+    Ok(CycleRuns {
+        cycle,
+        ev: problem.ev,
+        comparisons,
     })
 }
 
-/// Steps the instance through `stages`; returns the time spent in each mode.
-fn drive(fmu: &Fmu, instance: &Instance, stages: &[Stage]) -> Result<[f64; 6], String> {
-    let inputs = [
-        fmu.value_reference("vehicle.speed", ScalarType::Real)?,
-        fmu.value_reference("vehicle.torqueDemand", ScalarType::Real)?,
-    ];
-    let mode = fmu.value_reference("phhs.mode", ScalarType::Integer)?;
-    let clutch = fmu.value_reference("clutch.engaged", ScalarType::Boolean)?;
+/// The optimiser's run of `strategy` in process: what the FMU must reproduce.
+fn optimiser_run(problem: &Problem, cycle: Cycle, strategy: Strategy) -> Result<Run, String> {
+    Ok(match strategy {
+        Strategy::Fixed => fixed(problem, paper_fixed_decision(cycle)),
+        Strategy::Schedule => dp_forward(problem, &solve(problem, dp_cli::threads())),
+        Strategy::Policy => policy_run(problem, baked_policy()?),
+    })
+}
+
+/// Sets the parameters of `strategy` on `cycle`.
+fn configure(instance: &Instance, cycle: Cycle, strategy: Strategy) -> Result<(), String> {
+    instance.set_enumeration_by_name("control.mode", strategy.mode().name())?;
+    match strategy {
+        Strategy::Fixed => {
+            let rule = paper_fixed_decision(cycle);
+            instance.set_reals_by_name(&[
+                ("control.fixedDisplacement", rule.displacement_m3_per_rev),
+                ("control.fixedRatio", rule.ratio),
+            ])
+        }
+        Strategy::Schedule => instance.set_enumeration_by_name("control.cycle", cycle.name()),
+        Strategy::Policy => Ok(()),
+    }
+}
+
+/// Puts one output's value where it belongs in the state.
+type Setter = fn(&mut State, f64);
+
+/// Outputs read after every stage, with their place in the state the
+/// optimiser's bookkeeping (`forward::run_with`) works on.
+const STATE_OUTPUTS: [(&str, Setter); 10] = [
+    ("energy.braking", |s, x| s.energy.braking_j = x),
+    ("energy.recovered", |s, x| s.energy.recovered_j = x),
+    ("energy.reused", |s, x| s.energy.reused_j = x),
+    ("energy.friction", |s, x| s.energy.friction_j = x),
+    ("energy.traction", |s, x| s.energy.traction_j = x),
+    ("energy.motor", |s, x| s.energy.motor_j = x),
+    ("energy.losses", |s, x| s.energy.losses_j = x),
+    ("energy.discharged", |s, x| s.energy.discharged_j = x),
+    ("accumulator.gasVolume", |s, x| s.gas_volume_m3 = x),
+    ("accumulator.energy", |s, x| s.stored_energy_j = x),
+];
+
+/// The value references used at every stage.
+struct Probes {
+    inputs: Vec<u32>,
+    mode: u32,
+    clutch: u32,
+    /// `pump.displacement`, `coupler.ratio`: the decision at the stage start.
+    decision: Vec<u32>,
+    state: Vec<u32>,
+}
+
+impl Probes {
+    fn look_up(fmu: &Fmu) -> Result<Probes, String> {
+        let reals = |names: &[&str]| {
+            names
+                .iter()
+                .map(|name| fmu.value_reference(name, ScalarType::Real))
+                .collect::<Result<Vec<_>, _>>()
+        };
+        Ok(Probes {
+            inputs: reals(&["vehicle.speed", "vehicle.torqueDemand"])?,
+            mode: fmu.value_reference("phhs.mode", ScalarType::Integer)?,
+            clutch: fmu.value_reference("clutch.engaged", ScalarType::Boolean)?,
+            decision: reals(&["pump.displacement", "coupler.ratio"])?,
+            state: reals(&STATE_OUTPUTS.map(|(name, _)| name))?,
+        })
+    }
+}
+
+fn run_fmu(
+    fmu: &Fmu,
+    problem: &Problem,
+    cycle: Cycle,
+    strategy: Strategy,
+    verbose: bool,
+) -> Result<FmuRun, String> {
+    let instance = fmu.instantiate(&format!("demo-{}-{}", cycle.name(), strategy.mode().name()))?;
+    instance.set_debug_logging(&log_categories(fmu, verbose))?;
+    configure(&instance, cycle, strategy)?;
+    instance.setup_experiment(0.0, Some(SpeedTrace::builtin(cycle).duration_s()))?;
+    instance.enter_initialization_mode()?;
+    instance.exit_initialization_mode()?;
+    let start_energy_j = instance.get_reals_by_name(&["accumulator.energy"])?[0];
+    let probes = Probes::look_up(fmu)?;
     let mut mode_seconds = [0.0; 6];
-    let mut time_s = 0.0;
-    for (k, stage) in stages.iter().enumerate() {
-        instance.set_real(&inputs, &[stage.speed_mps, stage.torque_demand_nm])?;
-        let mode_now = instance.get_integer(&[mode])?[0];
-        let engaged = instance.get_boolean(&[clutch])?[0];
-        // Regenerating (1) and motoring (2) are the only engaged modes.
-        if engaged != matches!(mode_now, 1 | 2) {
-            return Err(format!(
-                "at t = {time_s} s the FMU reports phhs.mode = {mode_now} with clutch.engaged = {engaged}"
-            ));
+    let mut failure = None;
+    let run = run_with(problem, |start, state| {
+        if failure.is_some() {
+            return (None, Decision::CLUTCH_OPEN);
         }
-        let slot = usize::try_from(mode_now)
-            .ok()
-            .filter(|m| *m < mode_seconds.len())
-            .ok_or_else(|| format!("phhs.mode = {mode_now} is outside 0..=5"))?;
-        mode_seconds[slot] += stage.duration_s;
-        instance.do_step(time_s, stage.duration_s)?;
-        time_s = (k + 1) as f64 * stage.duration_s;
-    }
-    Ok(mode_seconds)
-}
-
-/// The same run through the in-process model, as a check on the FMU.
-fn run_model(case: &Case, stages: &[Stage]) -> Energies {
-    let mut model = Model::new(Params {
-        control_mode: ControlMode::Fixed,
-        fixed_displacement_m3_per_rev: case.displacement_m3_per_rev,
-        fixed_ratio: case.ratio,
-        ..Params::default()
+        let duration_s = problem.stages[start.stage].duration_s;
+        match step_stage(&instance, &probes, start, duration_s, state) {
+            Ok((decision, mode)) => {
+                mode_seconds[mode] += duration_s;
+                (None, decision)
+            }
+            Err(message) => {
+                failure = Some(message);
+                (None, Decision::CLUTCH_OPEN)
+            }
+        }
     });
-    let mut time_s = 0.0;
-    for (k, stage) in stages.iter().enumerate() {
-        model.inputs = stage.inputs();
-        model.step(time_s, stage.duration_s);
-        time_s = (k + 1) as f64 * stage.duration_s;
+    if let Some(message) = failure {
+        return Err(format!(
+            "{} {}: {message}",
+            cycle_label(cycle),
+            strategy.label()
+        ));
     }
-    model.state.energy
+    let end = instance.get_reals_by_name(&["accumulator.energy", "accumulator.pressure"])?;
+    instance.terminate()?;
+    Ok(FmuRun {
+        run,
+        start_energy_j,
+        end_energy_j: end[0],
+        end_pressure_pa: end[1],
+        mode_seconds,
+    })
 }
 
-fn percent(part: f64, whole: f64) -> f64 {
-    if whole > 0.0 {
-        100.0 * part / whole
-    } else {
-        0.0
+/// Steps the FMU over one stage with the stage's inputs and puts what its
+/// outputs say into `state`. Returns the decision and `phhs.mode` the
+/// outputs show at the start of the stage.
+fn step_stage(
+    instance: &Instance,
+    probes: &Probes,
+    start: &StageStart,
+    duration_s: f64,
+    state: &mut State,
+) -> Result<(Decision, usize), String> {
+    let time_s = start.time_s;
+    instance.set_real(
+        &probes.inputs,
+        &[start.inputs.speed_mps, start.inputs.torque_demand_nm],
+    )?;
+    let mode = instance.get_integer(&[probes.mode])?[0];
+    let engaged = instance.get_boolean(&[probes.clutch])?[0];
+    // Regenerating (1) and motoring (2) are the only engaged modes.
+    if engaged != matches!(mode, 1 | 2) {
+        return Err(format!(
+            "at t = {time_s} s the FMU reports phhs.mode = {mode} with clutch.engaged = {engaged}"
+        ));
     }
-}
-
-fn print_table(results: &[CycleResult]) {
-    println!(
-        "fixed rule (no DP): UDDS q = 0.035 L/rev, JP 10-15 q = 0.02 L/rev, coupler ratio 2.5\n"
-    );
-    println!(
-        "{:<9} {:>11} {:>13} {:>10} {:>12} {:>11} {:>16} {:>10}",
-        "cycle",
-        "braking kJ",
-        "recovered kJ",
-        "reused kJ",
-        "friction kJ",
-        "recovery %",
-        "reuse/braking %",
-        "final MPa"
-    );
-    for r in results {
-        println!(
-            "{:<9} {:>11.1} {:>13.1} {:>10.1} {:>12.1} {:>11.2} {:>16.2} {:>10.3}",
-            r.label,
-            r.braking_j / 1e3,
-            r.recovered_j / 1e3,
-            r.reused_j / 1e3,
-            r.friction_j / 1e3,
-            100.0 * r.recovery_efficiency,
-            percent(r.reused_j, r.braking_j),
-            r.end_pressure_pa / 1e6
-        );
+    let slot = usize::try_from(mode)
+        .ok()
+        .filter(|m| *m < 6)
+        .ok_or_else(|| format!("at t = {time_s} s phhs.mode = {mode} is outside 0..=5"))?;
+    let shown = instance.get_real(&probes.decision)?;
+    instance.do_step(time_s, duration_s)?;
+    let values = instance.get_real(&probes.state)?;
+    for ((_, set), value) in STATE_OUTPUTS.iter().zip(values) {
+        set(state, value);
     }
-    println!();
-    for r in results {
-        let s = &r.mode_seconds;
-        println!(
-            "{:<9} time in mode: idle {:.0} s, regenerating {:.0} s, motoring {:.0} s, full {:.0} s, depleted {:.0} s, over-speed {:.0} s",
-            r.label, s[0], s[1], s[2], s[3], s[4], s[5]
-        );
-    }
-    println!();
-}
-
-fn print_checks(results: &[CycleResult]) -> Result<(), String> {
-    let mut failures = Vec::new();
-    for r in results {
-        let scale = r.braking_j.max(1.0);
-        let error = r.balance_error_j();
-        let balanced = error.abs() <= RELATIVE_TOLERANCE * scale;
-        println!(
-            "{:<9} energy balance: braking - friction - losses - reused = {:.3} kJ, accumulator.energy change = {:.3} kJ, difference {:.3e} J: {}",
-            r.label,
-            (r.braking_j - r.friction_j - r.losses_j - r.reused_j) / 1e3,
-            (r.end_energy_j - r.start_energy_j) / 1e3,
-            error,
-            if balanced { "closes" } else { "DOES NOT CLOSE" }
-        );
-        let difference = r.model_difference();
-        let agrees = difference <= RELATIVE_TOLERANCE;
-        println!(
-            "{:<9} FMU against the in-process model: largest relative difference {difference:.1e}: {}",
-            r.label,
-            if agrees { "agree" } else { "DISAGREE" }
-        );
-        if !balanced {
-            failures.push(format!("{}: the energy balance does not close", r.label));
+    let decision = if engaged {
+        Decision {
+            engage: true,
+            displacement_m3_per_rev: shown[0],
+            ratio: shown[1],
         }
-        if !agrees {
-            failures.push(format!("{}: the FMU and the model disagree", r.label));
+    } else {
+        Decision::CLUTCH_OPEN
+    };
+    Ok((decision, slot))
+}
+
+fn print_comparison(cycles: &[CycleRuns]) {
+    println!(
+        "The FMU through its FMI 2.0 ABI, 1 s stages of the cycle's inputs. fixed (paper): \
+         0.035 L/rev on UDDS, 0.02 L/rev on JP 10-15, ratio 2.5.\n"
+    );
+    print!("{COMPARISON_HEADER}");
+    for c in cycles {
+        let label = cycle_label(c.cycle);
+        if let Some(first) = c.comparisons.first() {
+            print!(
+                "{}",
+                ev_alone_row(label, first.fmu.run.totals.ev_only_battery_j)
+            );
+        }
+        for r in &c.comparisons {
+            print!(
+                "{}",
+                strategy_row(label, r.strategy.label(), &r.fmu.run.totals)
+            );
+        }
+    }
+    if let Some(ev) = cycles.first().map(|c| c.ev) {
+        println!(
+            "eff = recovered / braking, reuse = reused / braking. EV battery: motor at {:.2}, \
+             regenerating up to {:.0} N.m at the wheels (docs/optimiser.md).",
+            ev.motor_efficiency, ev.regen_torque_limit_nm
+        );
+    }
+    for c in cycles {
+        let find = |s: Strategy| c.comparisons.iter().find(|r| r.strategy == s);
+        if let (Some(fixed), Some(dp)) = (find(Strategy::Fixed), find(Strategy::Schedule)) {
+            let (f, d) = (&fixed.fmu.run.totals, &dp.fmu.run.totals);
+            println!(
+                "{:<8} dpSchedule against fixed: reused {:.1} -> {:.1} kJ ({:+.1} %), EV battery {:.4} -> {:.4} kWh ({:+.2} %)",
+                cycle_label(c.cycle),
+                f.energy.reused_j / 1e3,
+                d.energy.reused_j / 1e3,
+                100.0 * relative_difference(d.energy.reused_j, f.energy.reused_j),
+                f.battery_j / 3.6e6,
+                d.battery_j / 3.6e6,
+                100.0 * relative_difference(d.battery_j, f.battery_j)
+            );
+        }
+    }
+    println!();
+}
+
+/// Friction, final pressure and the time in each mode, per run.
+fn print_details(cycles: &[CycleRuns]) {
+    println!(
+        "{:<8} {:<14} {:>11} {:>9} {:>7} {:>7} {:>10} {:>6} {:>10} {:>12}",
+        "cycle",
+        "strategy",
+        "friction kJ",
+        "final MPa",
+        "idle s",
+        "regen s",
+        "motoring s",
+        "full s",
+        "depleted s",
+        "over-speed s"
+    );
+    for c in cycles {
+        for r in &c.comparisons {
+            let s = &r.fmu.mode_seconds;
+            println!(
+                "{:<8} {:<14} {:>11.1} {:>9.3} {:>7.0} {:>7.0} {:>10.0} {:>6.0} {:>10.0} {:>12.0}",
+                cycle_label(c.cycle),
+                r.strategy.label(),
+                r.fmu.run.totals.energy.friction_j / 1e3,
+                r.fmu.end_pressure_pa / 1e6,
+                s[0],
+                s[1],
+                s[2],
+                s[3],
+                s[4],
+                s[5]
+            );
+        }
+    }
+    println!();
+}
+
+/// Each FMU run against the optimiser's run of the same strategy, and its
+/// energy balance; fails if any does not hold.
+fn print_checks(cycles: &[CycleRuns]) -> Result<(), String> {
+    println!(
+        "checks: the FMU against the optimiser in process (relative difference), and the energy balance\n\
+         (braking - friction - losses - reused against the change of accumulator.energy)"
+    );
+    println!(
+        "{:<8} {:<14} {:<16} {:>10} {:>10} {:>10} {:>9} {:>10}  result",
+        "cycle", "strategy", "against", "recovered", "reused", "battery", "tolerance", "balance J"
+    );
+    let mut failures = Vec::new();
+    for c in cycles {
+        for r in &c.comparisons {
+            let [recovered, reused, battery] = r.differences();
+            let (agrees, balanced) = (r.agrees(), r.fmu.balanced());
+            let verdict = match (agrees, balanced) {
+                (true, true) => "ok",
+                (false, true) => "DISAGREE",
+                (true, false) => "UNBALANCED",
+                (false, false) => "DISAGREE, UNBALANCED",
+            };
+            println!(
+                "{:<8} {:<14} {:<16} {:>10.1e} {:>10.1e} {:>10.1e} {:>9.0e} {:>10.1e}  {verdict}",
+                cycle_label(c.cycle),
+                r.strategy.label(),
+                r.strategy.reference(),
+                recovered,
+                reused,
+                battery,
+                r.strategy.tolerance(),
+                r.fmu.balance_error_j()
+            );
+            if !(agrees && balanced) {
+                failures.push(format!(
+                    "{} {}: {verdict}",
+                    cycle_label(c.cycle),
+                    r.strategy.label()
+                ));
+            }
         }
     }
     if failures.is_empty() {
         Ok(())
     } else {
-        Err(failures.join("; "))
+        Err(format!("demo checks failed: {}", failures.join("; ")))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use phhs::dp::Totals;
+    use phhs::model::Energies;
+
+    fn run_with_totals(recovered_j: f64, reused_j: f64, battery_j: f64) -> Run {
+        Run {
+            records: Vec::new(),
+            totals: Totals {
+                energy: Energies {
+                    braking_j: 5.0e6,
+                    recovered_j,
+                    reused_j,
+                    friction_j: 1.0e6,
+                    losses_j: 0.2e6,
+                    ..Energies::default()
+                },
+                battery_j,
+                ..Totals::default()
+            },
+        }
+    }
+
+    fn comparison(strategy: Strategy, fmu: Run, expected: Run, end_energy_j: f64) -> Comparison {
+        Comparison {
+            strategy,
+            fmu: FmuRun {
+                run: fmu,
+                start_energy_j: 0.0,
+                end_energy_j,
+                end_pressure_pa: 0.0,
+                mode_seconds: [0.0; 6],
+            },
+            expected,
+        }
+    }
+
+    #[test]
+    fn relative_difference_is_signed_and_guarded_near_zero() {
+        assert_eq!(relative_difference(101.0, 100.0), 0.01);
+        assert_eq!(relative_difference(99.0, 100.0), -0.01);
+        assert_eq!(relative_difference(-99.0, -100.0), 0.01);
+        // Below 1 J the difference is taken in joules.
+        assert_eq!(relative_difference(0.5, 0.0), 0.5);
+    }
+
+    #[test]
+    fn the_schedule_must_reproduce_the_optimiser_within_half_a_percent() {
+        let expected = run_with_totals(4.0e6, 3.0e6, 8.0e6);
+        let close = run_with_totals(4.0e6 * 1.004, 3.0e6 * 0.996, 8.0e6 * 1.004);
+        let off = run_with_totals(4.0e6, 3.0e6 * 1.006, 8.0e6);
+        let schedule = |fmu| comparison(Strategy::Schedule, fmu, expected.clone(), 0.0);
+        assert!(schedule(close.clone()).agrees());
+        assert!(!schedule(off).agrees());
+        // The fixed rule and the policy take the optimiser's own decisions:
+        // they must agree to rounding.
+        assert!(!comparison(Strategy::Fixed, close.clone(), expected.clone(), 0.0).agrees());
+        assert!(!comparison(Strategy::Policy, close, expected.clone(), 0.0).agrees());
+        assert!(comparison(Strategy::Policy, expected.clone(), expected, 0.0).agrees());
+    }
+
+    #[test]
+    fn the_balance_closes_only_when_the_stored_energy_matches_the_flows() {
+        // braking 5.0 - friction 1.0 - losses 0.2 - reused 3.0 = 0.8 MJ.
+        let run = || run_with_totals(4.0e6, 3.0e6, 8.0e6);
+        let closes = comparison(Strategy::Fixed, run(), run(), 0.8e6);
+        assert!(closes.fmu.balance_error_j().abs() < 1e-6);
+        assert!(closes.fmu.balanced());
+        let leaks = comparison(Strategy::Fixed, run(), run(), 0.8e6 - 1.0);
+        assert!((leaks.fmu.balance_error_j() - 1.0).abs() < 1e-6);
+        assert!(!leaks.fmu.balanced());
+    }
+
+    #[test]
+    fn comparison_rows_line_up_with_the_header() {
+        let header = COMPARISON_HEADER.trim_end();
+        let battery_end = header.find("battery kWh").map(|i| i + "battery kWh".len());
+        let totals = run_with_totals(4.0e6, 3.0e6, 7.788e6).totals;
+        let row = strategy_row(
+            cycle_label(Cycle::Jp1015),
+            Strategy::Schedule.label(),
+            &totals,
+        );
+        let ev = ev_alone_row(cycle_label(Cycle::Jp1015), 8.8e6);
+        assert_eq!(row.trim_end().len(), header.len());
+        assert_eq!(row.find("2.1633").map(|i| i + 6), battery_end);
+        assert_eq!(ev.find("2.4444").map(|i| i + 6), battery_end);
+        assert_eq!(ev.trim_end().len(), ev.len() - 1, "no trailing blanks");
     }
 }

@@ -49,7 +49,8 @@ fn workspace_root() -> PathBuf {
         .unwrap_or_else(|| PathBuf::from("."))
 }
 
-fn threads() -> usize {
+/// The threads a solve uses: all the machine offers.
+pub fn threads() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())
 }
 
@@ -392,16 +393,48 @@ pub fn check_tables() -> Result<(), String> {
     }
 }
 
+/// The header of the strategy comparison (the paper's Tables 3-4 in
+/// numbers); [`ev_alone_row`] and [`strategy_row`] are its rows. `eff` is
+/// `recovered / braking`, `reuse` is `reused / braking`, the battery energy
+/// is the EV's (`model::tables::objective`) and the saving is against the EV
+/// alone.
+pub const COMPARISON_HEADER: &str = "cycle    strategy              braking kJ  recovered kJ  eff %  reused kJ  reuse %  battery kWh  saving %\n";
+
+/// The EV without the PHHS (clutch always open): the reference of the savings.
+pub fn ev_alone_row(cycle: &str, ev_only_battery_j: f64) -> String {
+    format!(
+        "{cycle:<8} {:<21} {:>10} {:>13} {:>6} {:>10} {:>8} {:>12.4}\n",
+        "EV alone (no PHHS)",
+        "",
+        "",
+        "",
+        "",
+        "",
+        ev_only_battery_j / 3.6e6
+    )
+}
+
+/// One strategy's totals over a cycle.
+pub fn strategy_row(cycle: &str, label: &str, t: &Totals) -> String {
+    format!(
+        "{cycle:<8} {label:<21} {:>10.1} {:>13.1} {:>6.1} {:>10.1} {:>8.1} {:>12.4} {:>9.2}\n",
+        t.energy.braking_j / 1e3,
+        t.energy.recovered_j / 1e3,
+        100.0 * t.recovery_efficiency(),
+        t.energy.reused_j / 1e3,
+        100.0 * t.reuse_efficiency(),
+        t.battery_j / 3.6e6,
+        100.0 * t.battery_saving()
+    )
+}
+
 /// The paper-style comparison (its Table 4 and Figs 12-13, in numbers):
 /// per baked cycle, the fixed rule against the DP schedule and the policy,
 /// with the EV's battery energy.
 pub fn comparison() -> Result<String, String> {
     let params = Params::default();
     let policy = phhs::model::tables::baked_policy()?;
-    let mut out = String::new();
-    out.push_str(
-        "cycle   strategy              braking kJ  recovered kJ  eff %  reused kJ  reuse %  battery kWh  saving %\n",
-    );
+    let mut out = String::from(COMPARISON_HEADER);
     for cycle in Cycle::ALL {
         let trace = SpeedTrace::builtin(cycle);
         let problem =
@@ -429,33 +462,12 @@ pub fn comparison() -> Result<String, String> {
             dp_forward(&battery, &battery_solution),
         ));
         rows.push(("dpPolicy".to_string(), policy_run(&problem, policy)));
-        let ev_only = rows[0].1.totals.ev_only_battery_j;
-        out.push_str(&format!(
-            "{:<7} {:<21} {:>10} {:>13} {:>6} {:>10} {:>8} {:>12.4} {:>9}\n",
+        out.push_str(&ev_alone_row(
             cycle.name(),
-            "EV only (no PHHS)",
-            "",
-            "",
-            "",
-            "",
-            "",
-            ev_only / 3.6e6,
-            ""
+            rows[0].1.totals.ev_only_battery_j,
         ));
         for (label, run) in &rows {
-            let t = &run.totals;
-            out.push_str(&format!(
-                "{:<7} {:<21} {:>10.1} {:>13.1} {:>6.1} {:>10.1} {:>8.1} {:>12.4} {:>9.2}\n",
-                cycle.name(),
-                label,
-                t.energy.braking_j / 1e3,
-                t.energy.recovered_j / 1e3,
-                100.0 * t.recovery_efficiency(),
-                t.energy.reused_j / 1e3,
-                100.0 * t.reuse_efficiency(),
-                t.battery_j / 3.6e6,
-                100.0 * t.battery_saving()
-            ));
+            out.push_str(&strategy_row(cycle.name(), label, &run.totals));
         }
     }
     Ok(out)
