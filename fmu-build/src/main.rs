@@ -21,7 +21,9 @@ commands:
                               modelDescription.xml differs from the generator, unless
                               --write-description rewrites it
   demo [--verbose]            build the FMU, load it through its FMI 2.0 ABI and run it
-                              on UDDS and JP 10-15, printing the energy table
+                              on UDDS and JP 10-15 with the fixed rule, dpSchedule and
+                              dpPolicy, printing the comparison; fails if a run departs
+                              from the optimiser's or its energy balance does not close
   test [--quick]              run every test: cargo test --workspace, the FMU build and
                               the Python suites in tests/python (--quick: Rust unit
                               tests only instead of the whole workspace)
