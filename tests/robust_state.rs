@@ -12,7 +12,7 @@ use std::ptr;
 use phhs::model::Cycle;
 
 use robust::abi::*;
-use robust::drive::{run_stages, stages};
+use robust::drive::{initialized_in, run_stages, stages, DP_POLICY, DP_SCHEDULE, FIXED};
 use robust::host::api;
 use robust::instance::{Instance, Setup};
 
@@ -71,6 +71,40 @@ fn a_serialized_state_continues_bit_for_bit_in_another_instance() {
     let expected = continue_run(&mut original, &rest, offset);
     let got = continue_run(&mut other, &rest, offset);
     assert_eq!(got, expected);
+}
+
+/// The DP tables are not part of a state: an instance in another mode (no
+/// tables decoded) that takes over a dpSchedule or dpPolicy state decodes
+/// the ones it now needs and continues bit for bit, and an instance set
+/// back to an earlier state of its own repeats what it did from there.
+#[test]
+fn a_dp_state_continues_bit_for_bit_in_an_instance_without_tables() {
+    let cycle = stages(Cycle::Jp1015);
+    let (first, second) = cycle.split_at(cycle.len() / 2);
+    for mode in [DP_SCHEDULE, DP_POLICY] {
+        let mut original = initialized_in(mode, Cycle::Jp1015);
+        run_stages(&mut original, first, 1);
+        let blob = original.snapshot_bytes();
+        let mut here = ptr::null_mut();
+        assert_eq!(original.get_fmu_state(&mut here), OK);
+
+        let mut other = initialized_in(FIXED, Cycle::Udds);
+        run_stages(&mut other, &stages(Cycle::Udds)[..20], 1);
+        let mut state = ptr::null_mut();
+        assert_eq!(other.deserialize(&blob, &mut state), OK);
+        assert_eq!(other.set_fmu_state(state), OK);
+        assert_eq!(other.free_fmu_state(&mut state), OK);
+        assert_eq!(other.values(), original.values());
+
+        let expected = continue_run(&mut original, second, first.len());
+        let got = continue_run(&mut other, second, first.len());
+        assert_eq!(got, expected, "mode {mode}");
+
+        assert_eq!(original.set_fmu_state(here), OK);
+        assert_eq!(original.free_fmu_state(&mut here), OK);
+        let again = continue_run(&mut original, second, first.len());
+        assert_eq!(again, expected, "mode {mode}, set back");
+    }
 }
 
 #[test]

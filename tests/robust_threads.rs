@@ -1,6 +1,7 @@
 //! Threads: instances are independent whatever thread they run on. Eight
 //! instances in eight threads, each driving a cycle, give results
-//! bit-identical to one instance alone; an instance can be created, stepped
+//! bit-identical to one instance alone, in the fixed mode and in the DP
+//! modes (each instance decoding its own tables); an instance can be created, stepped
 //! and freed on different threads; instantiating and freeing concurrently
 //! from many threads leaves every instance intact.
 
@@ -12,7 +13,7 @@ use std::thread;
 use phhs::model::Cycle;
 
 use robust::abi::*;
-use robust::drive::{drive, run_stages, stages};
+use robust::drive::{drive, drive_in, run_stages, stages, DP_POLICY, DP_SCHEDULE};
 use robust::host::api;
 use robust::instance::Instance;
 use robust::vars::{self, vr};
@@ -49,6 +50,47 @@ fn eight_threads_match_one_instance_alone_bit_for_bit() {
             assert!(
                 got == want,
                 "thread {i}, stage {k}: differs from the instance alone: {:?}",
+                want.differences(got)
+            );
+        }
+    }
+}
+
+/// The DP modes, each instance with tables of its own: dpSchedule on both
+/// baked cycles and dpPolicy on both, two threads each, side by side.
+#[test]
+fn eight_threads_in_the_dp_modes_match_one_instance_alone_bit_for_bit() {
+    let runs = [
+        (DP_SCHEDULE, Cycle::Udds),
+        (DP_SCHEDULE, Cycle::Jp1015),
+        (DP_POLICY, Cycle::Udds),
+        (DP_POLICY, Cycle::Jp1015),
+    ];
+    let alone: Vec<_> = runs
+        .iter()
+        .map(|&(mode, cycle)| drive_in(mode, cycle, &stages(cycle), 1))
+        .collect();
+    let start = Arc::new(Barrier::new(THREADS));
+    let handles: Vec<_> = (0..THREADS)
+        .map(|i| {
+            let start = Arc::clone(&start);
+            let (mode, cycle) = runs[i % runs.len()];
+            thread::spawn(move || {
+                let stages = stages(cycle);
+                start.wait();
+                drive_in(mode, cycle, &stages, 1)
+            })
+        })
+        .collect();
+    for (i, handle) in handles.into_iter().enumerate() {
+        let trace = handle.join().expect("a driving thread panicked");
+        let reference = &alone[i % runs.len()];
+        assert_eq!(trace.len(), reference.len());
+        for (k, (got, want)) in trace.iter().zip(reference).enumerate() {
+            assert!(
+                got == want,
+                "thread {i} ({:?}), stage {k}: differs from the instance alone: {:?}",
+                runs[i % runs.len()],
                 want.differences(got)
             );
         }

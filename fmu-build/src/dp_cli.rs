@@ -397,7 +397,7 @@ pub fn check_tables() -> Result<(), String> {
 /// with the EV's battery energy.
 pub fn comparison() -> Result<String, String> {
     let params = Params::default();
-    let policy = phhs::model::tables::baked_policy()?;
+    let policy = &phhs::model::tables::baked_policy()?;
     let mut out = String::new();
     out.push_str(
         "cycle   strategy              braking kJ  recovered kJ  eff %  reused kJ  reuse %  battery kWh  saving %\n",

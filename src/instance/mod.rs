@@ -546,6 +546,48 @@ mod tests {
     }
 
     #[test]
+    fn an_unusable_dp_table_is_refused_at_exit_initialization() {
+        use crate::model::tables::{baked_schedule_bytes, ModelTables};
+        use crate::model::{ControlMode, Cycle};
+        let (mut inst, lines) = instance();
+        let mode = crate::variables::value_reference("control.mode").unwrap();
+        let dp_schedule = 2;
+        assert_eq!(
+            inst.set_integer(Ok(&[mode]), Ok(&[dp_schedule])),
+            Status::Ok
+        );
+        assert_eq!(inst.model.params().control_mode, ControlMode::DpSchedule);
+        let truncated = &baked_schedule_bytes(Cycle::Udds)[..1000];
+        let tables = ModelTables::decoded_from(inst.model.params(), truncated);
+        inst.model.replace_tables(tables);
+        assert_eq!(inst.enter_initialization_mode(), Status::Ok);
+        assert_eq!(inst.exit_initialization_mode(), Status::Error);
+        let logged = lines.take();
+        assert_eq!(logged.len(), 1, "{logged:?}");
+        assert_eq!(
+            (logged[0].0, logged[0].1.as_str()),
+            (Status::Error, "logError")
+        );
+        assert!(
+            logged[0].2.starts_with(
+                "fmi2ExitInitializationMode: invalid parameters: control.mode = dpSchedule: \
+                 the baked udds schedule is unusable: table"
+            ),
+            "{logged:?}"
+        );
+        assert_eq!(inst.lifecycle(), Lifecycle::Error);
+        // Reset gives a model of its own again, with the embedded tables.
+        assert_eq!(inst.reset(), Status::Ok);
+        assert_eq!(
+            inst.set_integer(Ok(&[mode]), Ok(&[dp_schedule])),
+            Status::Ok
+        );
+        assert_eq!(inst.enter_initialization_mode(), Status::Ok);
+        assert_eq!(inst.exit_initialization_mode(), Status::Ok);
+        assert!(inst.model.tables().is_decoded());
+    }
+
+    #[test]
     fn setup_experiment_checks_times() {
         let (mut inst, lines) = instance();
         assert_eq!(inst.setup_experiment(2.0, Some(1.0)), Status::Error);

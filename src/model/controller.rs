@@ -3,7 +3,7 @@
 
 use super::drivetrain::{Decision, Drivetrain, State};
 use super::params::{ControlMode, Inputs};
-use super::tables;
+use super::tables::{self, ModelTables};
 
 /// Notices the controller raises once per run, as bit flags.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
@@ -69,8 +69,15 @@ pub struct ControlMemory {
 }
 
 /// The decision for a step starting at `time_s` from `state` (without
-/// latching anything: see [`advance`]).
-pub fn decide(drivetrain: &Drivetrain, time_s: f64, state: &State, inputs: &Inputs) -> Decision {
+/// latching anything: see [`advance`]). `tables` are the model's, for the
+/// DP modes.
+pub fn decide(
+    drivetrain: &Drivetrain,
+    tables: &ModelTables,
+    time_s: f64,
+    state: &State,
+    inputs: &Inputs,
+) -> Decision {
     let params = &drivetrain.params;
     match params.control_mode {
         ControlMode::Fixed => Decision {
@@ -83,8 +90,10 @@ pub fn decide(drivetrain: &Drivetrain, time_s: f64, state: &State, inputs: &Inpu
             displacement_m3_per_rev: inputs.displacement_command_m3_per_rev,
             ratio: inputs.ratio_command,
         },
-        ControlMode::DpSchedule => tables::schedule_decision(drivetrain, time_s, state, inputs),
-        ControlMode::DpPolicy => tables::policy_decision(drivetrain, state, inputs),
+        ControlMode::DpSchedule => {
+            tables::schedule_decision(tables, drivetrain, time_s, state, inputs)
+        }
+        ControlMode::DpPolicy => tables::policy_decision(tables, drivetrain, state, inputs),
     }
 }
 
@@ -92,6 +101,7 @@ pub fn decide(drivetrain: &Drivetrain, time_s: f64, state: &State, inputs: &Inpu
 /// returns the notices raised for the first time in this step.
 pub fn advance(
     drivetrain: &Drivetrain,
+    tables: &ModelTables,
     state: &mut State,
     inputs: &Inputs,
     time_s: f64,
@@ -100,11 +110,11 @@ pub fn advance(
     let params = &drivetrain.params;
     match params.control_mode {
         ControlMode::DpSchedule => {
-            tables::schedule_step(drivetrain, state, inputs, time_s, duration_s)
+            tables::schedule_step(tables, drivetrain, state, inputs, time_s, duration_s)
         }
-        ControlMode::DpPolicy => tables::policy_step(drivetrain, state, inputs, duration_s),
+        ControlMode::DpPolicy => tables::policy_step(tables, drivetrain, state, inputs, duration_s),
         ControlMode::Fixed | ControlMode::External => {
-            let decision = decide(drivetrain, time_s, state, inputs);
+            let decision = decide(drivetrain, tables, time_s, state, inputs);
             drivetrain.advance(state, inputs, &decision, duration_s);
             Notices::NONE
         }

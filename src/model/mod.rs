@@ -12,14 +12,19 @@ pub use accumulator::Accumulator;
 pub use controller::{ControlMemory, Notices};
 pub use drivetrain::{Decision, Drivetrain, Energies, Mode, OperatingPoint, State};
 pub use params::{ControlMode, Cycle, InputError, Inputs, ParamError, Params};
+pub use tables::ModelTables;
 
 /// Parameters, inputs and state of one PHHS, with the step function.
 ///
 /// Time is kept by the caller and passed in: the model needs it only for
 /// the time-indexed DP schedule.
+///
+/// The model owns the DP tables its controller needs (decoded on first
+/// use, see [`ModelTables`]); they go with it.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Model {
     drivetrain: Drivetrain,
+    tables: ModelTables,
     pub inputs: Inputs,
     pub state: State,
 }
@@ -38,6 +43,7 @@ impl Model {
         let state = drivetrain.initial_state();
         Model {
             drivetrain,
+            tables: ModelTables::for_params(&params),
             inputs: Inputs::default(),
             state,
         }
@@ -55,21 +61,43 @@ impl Model {
         &self.drivetrain.accumulator
     }
 
-    /// Replaces the parameters and restarts from the initial state they define.
+    /// The DP tables of this model's controller.
+    pub fn tables(&self) -> &ModelTables {
+        &self.tables
+    }
+
+    /// Puts `tables` in place of the model's own, for testing what the model
+    /// and the instance do with unusable ones.
+    #[cfg(test)]
+    pub(crate) fn replace_tables(&mut self, tables: ModelTables) {
+        self.tables = tables;
+    }
+
+    /// Replaces the parameters and restarts from the initial state they
+    /// define. The decoded tables stay when the new parameters need the same
+    /// ones (same `control.mode`, and `control.cycle` for `dpSchedule`).
     pub fn set_params(&mut self, params: Params) {
+        self.tables.fit(&params);
         self.drivetrain = Drivetrain::new(&params);
         self.state = self.drivetrain.initial_state();
     }
 
-    /// Checks that the parameters are consistent and the controller can run.
+    /// Checks that the parameters are consistent and the controller can
+    /// run; decodes the DP tables the controller needs, if not yet done.
     pub fn check(&self) -> Result<(), String> {
         self.params().validate().map_err(|e| e.to_string())?;
-        tables::check_for(self.params())
+        self.tables.check()
     }
 
     /// The controller's decision at `time_s` for the current state and inputs.
     pub fn decision(&self, time_s: f64) -> Decision {
-        controller::decide(&self.drivetrain, time_s, &self.state, &self.inputs)
+        controller::decide(
+            &self.drivetrain,
+            &self.tables,
+            time_s,
+            &self.state,
+            &self.inputs,
+        )
     }
 
     /// Instantaneous outputs at `time_s`.
@@ -87,6 +115,7 @@ impl Model {
     pub fn step(&mut self, time_s: f64, duration_s: f64) -> Notices {
         controller::advance(
             &self.drivetrain,
+            &self.tables,
             &mut self.state,
             &self.inputs,
             time_s,
@@ -96,6 +125,6 @@ impl Model {
 
     /// The log message of one notice returned by [`Model::step`].
     pub fn notice_message(&self, notice: Notices) -> String {
-        tables::notice_message(notice, self.params(), &self.state.control)
+        tables::notice_message(notice, self.params(), &self.state.control, &self.tables)
     }
 }

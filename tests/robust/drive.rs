@@ -49,3 +49,31 @@ pub fn drive(stages: &[Stage], steps_per_stage: u32) -> Vec<Values> {
     inst.initialize(0.0);
     run_stages(&mut inst, stages, steps_per_stage)
 }
+
+/// The `control.mode` items (modelDescription.xml, type ControlMode).
+pub const FIXED: i32 = 1;
+pub const DP_SCHEDULE: i32 = 2;
+pub const DP_POLICY: i32 = 3;
+
+/// A fresh instance with `control.mode` = `mode` and `control.cycle` =
+/// `cycle`, initialized at time 0.
+pub fn initialized_in(mode: i32, cycle: Cycle) -> Instance {
+    let mut inst = Instance::new(super::host::api());
+    let cycle_item = match cycle {
+        Cycle::Udds => 1,
+        Cycle::Jp1015 => 2,
+    };
+    let s = inst.set_integer(
+        &[vr("control.mode"), vr("control.cycle")],
+        &[mode, cycle_item],
+    );
+    assert_eq!(s, OK, "fmi2SetInteger(control.mode, control.cycle)");
+    inst.initialize(0.0);
+    inst
+}
+
+/// [`drive`] with `control.mode` = `mode` and `control.cycle` = `cycle`.
+pub fn drive_in(mode: i32, cycle: Cycle, stages: &[Stage], steps_per_stage: u32) -> Vec<Values> {
+    let mut inst = initialized_in(mode, cycle);
+    run_stages(&mut inst, stages, steps_per_stage)
+}
