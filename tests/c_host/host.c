@@ -1,16 +1,26 @@
 /*
  * A minimal FMI 2.0 Co-Simulation importer in C, for running the PHHS FMU
  * under valgrind memcheck or the sanitizers: it loads the shared library
- * with dlopen, resolves all 34 functions, drives a whole UDDS cycle through
- * the C ABI, then instantiates and frees the FMU many times, and finally
- * unloads and reloads the library. The types below are written from the
- * FMI 2.0 standard's function signatures.
+ * with dlopen, resolves all 34 functions, drives whole cycles through the
+ * C ABI (UDDS in the fixed mode; UDDS and JP 10-15 in dpSchedule and in
+ * dpPolicy), instantiates and frees the FMU many times in the fixed mode
+ * and in the DP modes (each DP instance decodes the tables it needs and
+ * frees them with itself), and finally unloads and reloads the library
+ * several times, using every mode in each load. The types below are
+ * written from the FMI 2.0 standard's function signatures.
  *
- * usage: host LIBRARY GUID CYCLE_CSV CYCLES [--no-rss]
+ * usage: host LIBRARY GUID CYCLE_DIR CYCLES [--no-rss] [--dp-cycles N]
+ *             [--reloads N] [MODEL_DESCRIPTION]
+ *   CYCLE_DIR   holds udds.csv and jp1015.csv (data/cycles)
+ *   CYCLES      instantiate/free cycles in the fixed mode
+ *   --dp-cycles instantiate/step/free cycles in the DP modes (default 30)
+ *   --reloads   dlclose/dlopen rounds (default 5)
  *
  * Exit status 0 when every call returned what it should, the energy
- * balance of the cycle closed and (unless --no-rss) the resident set did
- * not grow over the instantiate/free cycles; 1 otherwise.
+ * balance of every cycle closed, a DP state restored in another instance
+ * continued bit for bit, every dlclose really unloaded the library and
+ * (unless --no-rss) the resident set did not grow over the instantiate/free
+ * cycles; 1 otherwise.
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
@@ -245,37 +255,84 @@ static char *read_file(const char *path) {
 
 typedef struct {
     ValueReference speed, torque, energy, braking, recovered, reused, friction, losses,
-        discharged, traction;
+        discharged, traction, mode, cycle;
 } Refs;
 
-static Component initialized(const Api *api, const char *guid, const char *name) {
+/* Items of the ControlMode and DriveCycle enumerations. */
+enum { FIXED = 1, DP_SCHEDULE = 2, DP_POLICY = 3 };
+enum { UDDS = 1, JP1015 = 2 };
+
+typedef struct {
+    const char *name;
+    const Stage *stages;
+    size_t n;
+    int item; /* control.cycle */
+} Cycle;
+
+static void set_mode(const Api *api, Component c, const Refs *r, int mode, int cycle) {
+    const ValueReference vrs[2] = {r->mode, r->cycle};
+    const int values[2] = {mode, cycle};
+    CALL_OK(api->SetInteger(c, vrs, 2, values));
+}
+
+static Component instantiate(const Api *api, const char *guid, const char *name) {
     Component c = api->Instantiate(name, CO_SIMULATION, guid, "file:///tmp/phhs%20host/resources",
                                    &callbacks, 0, 0);
     CHECK(c != NULL, "fmi2Instantiate returned NULL");
-    if (!c) return NULL;
-    CALL_OK(api->SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0));
-    CALL_OK(api->EnterInitializationMode(c));
-    CALL_OK(api->ExitInitializationMode(c));
     return c;
 }
 
-/* A whole cycle, ten steps per 1 s stage; checks the energy balance. */
-static void drive_cycle(const Api *api, const char *guid, const Refs *r, const Stage *stages,
-                        size_t n) {
-    Component c = initialized(api, guid, "udds");
+static void initialize(const Api *api, Component c) {
+    CALL_OK(api->SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0));
+    CALL_OK(api->EnterInitializationMode(c));
+    CALL_OK(api->ExitInitializationMode(c));
+}
+
+/* An instance in `mode` on `cycle`, initialized at time 0. */
+static Component initialized_in(const Api *api, const char *guid, const char *name,
+                                const Refs *r, int mode, int cycle) {
+    Component c = instantiate(api, guid, name);
+    if (!c) return NULL;
+    set_mode(api, c, r, mode, cycle);
+    initialize(api, c);
+    return c;
+}
+
+static Component initialized(const Api *api, const char *guid, const char *name) {
+    Component c = instantiate(api, guid, name);
+    if (c) initialize(api, c);
+    return c;
+}
+
+/* Steps stages [from, to) of a cycle, `per_stage` steps per 1 s stage. */
+static void run_stages(const Api *api, Component c, const Refs *r, const Cycle *cycle,
+                       size_t from, size_t to, int per_stage) {
+    const ValueReference inputs[2] = {r->speed, r->torque};
+    const double h = 1.0 / per_stage;
+    for (size_t s = from; s < to && s < cycle->n; s++) {
+        const double values[2] = {cycle->stages[s].speed_mps, cycle->stages[s].torque_nm};
+        CALL_OK(api->SetReal(c, inputs, 2, values));
+        for (int i = 0; i < per_stage; i++) {
+            double t = (double)s + i * h;
+            Status st = api->DoStep(c, t, h, 1);
+            CHECK(st == OK, "fmi2DoStep at %g s on %s returned %d", t, cycle->name, st);
+        }
+    }
+}
+
+static const char *mode_name(int mode) {
+    return mode == FIXED ? "fixed" : mode == DP_SCHEDULE ? "dpSchedule" : "dpPolicy";
+}
+
+/* A whole cycle in `mode`, `per_stage` steps per 1 s stage; checks the
+ * energy balance. */
+static void drive_cycle(const Api *api, const char *guid, const Refs *r, const Cycle *cycle,
+                        int mode, int per_stage) {
+    Component c = initialized_in(api, guid, cycle->name, r, mode, cycle->item);
     if (!c) return;
     double e0;
     CALL_OK(api->GetReal(c, &r->energy, 1, &e0));
-    const ValueReference inputs[2] = {r->speed, r->torque};
-    unsigned long k = 0;
-    for (size_t s = 0; s < n; s++) {
-        const double values[2] = {stages[s].speed_mps, stages[s].torque_nm};
-        CALL_OK(api->SetReal(c, inputs, 2, values));
-        for (int i = 0; i < 10; i++, k++) {
-            Status st = api->DoStep(c, (double)k * 0.1, 0.1, 1);
-            CHECK(st == OK, "fmi2DoStep at step %lu returned %d", k, st);
-        }
-    }
+    run_stages(api, c, r, cycle, 0, cycle->n, per_stage);
     const ValueReference out[] = {r->energy, r->braking, r->recovered, r->reused, r->friction,
                                   r->losses, r->discharged, r->traction};
     double v[8];
@@ -285,10 +342,12 @@ static void drive_cycle(const Api *api, const char *guid, const Refs *r, const S
     double throughput = v[1] + v[7];
     CHECK(fabs(stored - implied) <= 1e-9 * throughput,
           "energy balance off by %g J (stored change %g J)", stored - implied, stored);
-    CHECK(v[2] > 0 && v[3] > 0, "nothing recovered or reused on the cycle");
-    printf("host: UDDS: %lu steps of 0.1 s; braking %.1f kJ, recovered %.1f kJ, reused %.1f kJ, "
-           "stored change %.3f kJ (balance error %.3g J)\n",
-           k, v[1] / 1e3, v[2] / 1e3, v[3] / 1e3, stored / 1e3, stored - implied);
+    CHECK(v[2] > 0 && v[3] > 0, "nothing recovered or reused on %s in %s", cycle->name,
+          mode_name(mode));
+    printf("host: %s in %s: %zu steps of %g s; braking %.1f kJ, recovered %.1f kJ, reused %.1f "
+           "kJ, stored change %.3f kJ (balance error %.3g J)\n",
+           cycle->name, mode_name(mode), cycle->n * (size_t)per_stage, 1.0 / per_stage,
+           v[1] / 1e3, v[2] / 1e3, v[3] / 1e3, stored / 1e3, stored - implied);
     CALL_OK(api->Terminate(c));
     api->FreeInstance(c);
 }
@@ -319,6 +378,86 @@ static void life(const Api *api, const char *guid, const Refs *r, unsigned long 
     api->FreeInstance(c);
 }
 
+/* The outputs the DP lives compare. */
+static void outputs(const Api *api, Component c, const Refs *r, double v[8]) {
+    const ValueReference out[] = {r->energy, r->braking, r->recovered, r->reused, r->friction,
+                                  r->losses, r->discharged, r->traction};
+    CALL_OK(api->GetReal(c, out, 8, v));
+}
+
+/* One DP instance's whole life: mode and cycle set (for odd i, another
+ * cycle or mode first, its tables decoded by an output read in
+ * initialization mode, then changed, so the instance drops them and decodes
+ * the right ones); 30 stages driven; its FMU state serialized and restored
+ * in a second instance that was in the fixed mode and so held no tables;
+ * both driven 10 more stages, bit for bit alike; the second reset (which
+ * drops its tables) and freed, the first freed with a state still held
+ * every other time. */
+static void dp_life(const Api *api, const char *guid, const Refs *r, const Cycle *cycle,
+                    int mode, unsigned long i) {
+    char name[64];
+    snprintf(name, sizeof name, "%s %s %lu", mode_name(mode), cycle->name, i);
+    Component c = instantiate(api, guid, name);
+    if (!c) return;
+    if (i % 2 == 1) {
+        /* The other cycle's schedule: for dpSchedule another cycle, for
+         * dpPolicy another mode. */
+        set_mode(api, c, r, DP_SCHEDULE, cycle->item == UDDS ? JP1015 : UDDS);
+        CALL_OK(api->SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0));
+        CALL_OK(api->EnterInitializationMode(c));
+        double energy;
+        CALL_OK(api->GetReal(c, &r->energy, 1, &energy));
+        set_mode(api, c, r, mode, cycle->item);
+        CALL_OK(api->ExitInitializationMode(c));
+    } else {
+        set_mode(api, c, r, mode, cycle->item);
+        initialize(api, c);
+    }
+    run_stages(api, c, r, cycle, 0, 30, 1);
+
+    FmuState state = NULL, copy = NULL;
+    CALL_OK(api->GetFMUstate(c, &state));
+    size_t size = 0;
+    CALL_OK(api->SerializedFMUstateSize(c, state, &size));
+    char *bytes = malloc(size);
+    CALL_OK(api->SerializeFMUstate(c, state, bytes, size));
+    Component twin = initialized_in(api, guid, "twin", r, FIXED, UDDS);
+    if (twin) {
+        run_stages(api, twin, r, cycle, 0, 5, 1);
+        CALL_OK(api->DeSerializeFMUstate(twin, bytes, size, &copy));
+        CALL_OK(api->SetFMUstate(twin, copy));
+        CALL_OK(api->FreeFMUstate(twin, &copy));
+    }
+    free(bytes);
+    run_stages(api, c, r, cycle, 30, 40, 1);
+    if (twin) {
+        run_stages(api, twin, r, cycle, 30, 40, 1);
+        double a[8], b[8];
+        outputs(api, c, r, a);
+        outputs(api, twin, r, b);
+        CHECK(memcmp(a, b, sizeof a) == 0, "%s: the restored state does not continue bit for bit",
+              name);
+        CALL_OK(api->Reset(twin));
+        api->FreeInstance(twin);
+    }
+    if (i % 2 == 0) CALL_OK(api->FreeFMUstate(c, &state));
+    CALL_OK(api->Terminate(c));
+    api->FreeInstance(c);
+}
+
+/* The DP lives, turn about: dpSchedule on UDDS, dpSchedule on JP 10-15,
+ * dpPolicy on JP 10-15. */
+static void dp_lives(const Api *api, const char *guid, const Refs *r, const Cycle cycles[2],
+                     unsigned long from, unsigned long to) {
+    for (unsigned long i = from; i < to; i++) {
+        switch (i % 3) {
+        case 0: dp_life(api, guid, r, &cycles[0], DP_SCHEDULE, i); break;
+        case 1: dp_life(api, guid, r, &cycles[1], DP_SCHEDULE, i); break;
+        default: dp_life(api, guid, r, &cycles[1], DP_POLICY, i); break;
+        }
+    }
+}
+
 static long resident_kib(void) {
     long pages_total = 0, pages_resident = 0;
     FILE *f = fopen("/proc/self/statm", "r");
@@ -328,19 +467,41 @@ static long resident_kib(void) {
     return pages_resident * (sysconf(_SC_PAGESIZE) / 1024);
 }
 
+/* Whether `path` is still mapped in the process (a dlclose that left it
+ * loaded would keep its statics alive and hide what an unload loses). */
+static int still_loaded(const char *path) {
+    void *handle = dlopen(path, RTLD_NOW | RTLD_NOLOAD);
+    if (!handle) return 0;
+    dlclose(handle);
+    return 1;
+}
+
+static size_t read_cycle(const char *dir, const char *name, Stage **stages) {
+    char path[4096];
+    snprintf(path, sizeof path, "%s/%s.csv", dir, name);
+    return read_stages(path, stages);
+}
+
 int main(int argc, char **argv) {
     if (argc < 5) {
-        fprintf(stderr, "usage: %s LIBRARY GUID CYCLE_CSV CYCLES [--no-rss] [MODEL_DESCRIPTION]\n",
+        fprintf(stderr,
+                "usage: %s LIBRARY GUID CYCLE_DIR CYCLES [--no-rss] [--dp-cycles N] "
+                "[--reloads N] [MODEL_DESCRIPTION]\n",
                 argv[0]);
         return 2;
     }
-    const char *library = argv[1], *guid = argv[2], *csv = argv[3];
+    const char *library = argv[1], *guid = argv[2], *cycle_dir = argv[3];
     unsigned long cycles = strtoul(argv[4], NULL, 10);
+    unsigned long dp_cycles = 30, reloads = 5;
     int check_rss = 1;
     const char *description_path = "modelDescription/modelDescription.xml";
     for (int i = 5; i < argc; i++) {
         if (strcmp(argv[i], "--no-rss") == 0)
             check_rss = 0;
+        else if (strcmp(argv[i], "--dp-cycles") == 0 && i + 1 < argc)
+            dp_cycles = strtoul(argv[++i], NULL, 10);
+        else if (strcmp(argv[i], "--reloads") == 0 && i + 1 < argc)
+            reloads = strtoul(argv[++i], NULL, 10);
         else
             description_path = argv[i];
     }
@@ -355,19 +516,26 @@ int main(int argc, char **argv) {
         vr_of(description, "energy.recovered"),   vr_of(description, "energy.reused"),
         vr_of(description, "energy.friction"),    vr_of(description, "energy.losses"),
         vr_of(description, "energy.discharged"),  vr_of(description, "energy.traction"),
+        vr_of(description, "control.mode"),       vr_of(description, "control.cycle"),
     };
     free(description);
 
-    Stage *stages = NULL;
-    size_t n = read_stages(csv, &stages);
-    if (n == 0) return 2;
+    Stage *udds = NULL, *jp1015 = NULL;
+    size_t n_udds = read_cycle(cycle_dir, "udds", &udds);
+    size_t n_jp1015 = read_cycle(cycle_dir, "jp1015", &jp1015);
+    if (n_udds == 0 || n_jp1015 == 0) return 2;
+    const Cycle drive[2] = {{"udds", udds, n_udds, UDDS}, {"jp1015", jp1015, n_jp1015, JP1015}};
 
     Api api;
     if (!load(&api, library)) return 1;
     CHECK(strcmp(api.GetVersion(), "2.0") == 0, "fmi2GetVersion");
-    drive_cycle(&api, guid, &r, stages, n);
+    drive_cycle(&api, guid, &r, &drive[0], FIXED, 10);
+    for (int k = 0; k < 2; k++) {
+        drive_cycle(&api, guid, &r, &drive[k], DP_SCHEDULE, 1);
+        drive_cycle(&api, guid, &r, &drive[k], DP_POLICY, 1);
+    }
 
-    /* Warm up (allocator pools, lazily built tables), then measure. */
+    /* Warm up (allocator pools), then measure. */
     unsigned long warm_up = cycles / 10;
     for (unsigned long i = 0; i < warm_up; i++) life(&api, guid, &r, i);
     long before_kib = resident_kib();
@@ -381,16 +549,39 @@ int main(int argc, char **argv) {
         CHECK(after_kib - before_kib <= 256, "resident set grew by %ld KiB",
               after_kib - before_kib);
     }
+
+    /* The DP modes: every instance decodes ~1-2 MB of tables and frees them. */
+    unsigned long dp_warm_up = dp_cycles < 3 ? dp_cycles : 3;
+    dp_lives(&api, guid, &r, drive, 0, dp_warm_up);
+    before_kib = resident_kib();
+    dp_lives(&api, guid, &r, drive, dp_warm_up, dp_cycles);
+    after_kib = resident_kib();
+    printf("host: %lu DP instantiate/step/free cycles (dpSchedule udds, dpSchedule jp1015, "
+           "dpPolicy); resident set %ld KiB after %lu, %ld KiB after %lu (growth %ld KiB)\n",
+           dp_cycles, before_kib, dp_warm_up, after_kib, dp_cycles, after_kib - before_kib);
+    if (check_rss) {
+        /* A table kept per instance would be 0.9 MiB or more each time. */
+        CHECK(after_kib - before_kib <= 512, "resident set grew by %ld KiB over the DP cycles",
+              after_kib - before_kib);
+    }
     CHECK(live_allocations == 0, "%ld blocks from allocateMemory not freed", live_allocations);
 
-    /* Unload and load again, as importers that close an FMU do. */
-    for (int round = 0; round < 3; round++) {
+    /* Unload and load again, as importers that close an FMU do; each load
+     * uses every mode. */
+    for (unsigned long round = 0; round < reloads; round++) {
         CHECK(dlclose(api.library) == 0, "dlclose: %s", dlerror());
+        CHECK(!still_loaded(library), "the library stayed loaded after dlclose");
         if (!load(&api, library)) return 1;
-        life(&api, guid, &r, (unsigned long)round);
+        life(&api, guid, &r, round);
+        dp_lives(&api, guid, &r, drive, round * 3, round * 3 + 3);
     }
-    dlclose(api.library);
-    free(stages);
+    CHECK(dlclose(api.library) == 0, "dlclose: %s", dlerror());
+    CHECK(!still_loaded(library), "the library stayed loaded after the last dlclose");
+    printf("host: %lu unload/reload rounds, each running fixed, dpSchedule (both cycles) and "
+           "dpPolicy instances\n",
+           reloads);
+    free(udds);
+    free(jp1015);
     printf("host: %lu log lines (%lu errors, all expected); %s\n", log_lines, error_lines,
            failures ? "FAILED" : "ok");
     return failures ? 1 : 0;
