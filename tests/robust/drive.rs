@@ -69,6 +69,8 @@ pub fn initialized_in(mode: i32, cycle: Cycle) -> Instance {
     );
     assert_eq!(s, OK, "fmi2SetInteger(control.mode, control.cycle)");
     inst.initialize(0.0);
+    let (s, set) = inst.get_integer(&[vr("control.mode"), vr("control.cycle")]);
+    assert_eq!((s, set), (OK, vec![mode, cycle_item]));
     inst
 }
 
