@@ -260,7 +260,7 @@ fn optimiser_run(problem: &Problem, cycle: Cycle, strategy: Strategy) -> Result<
     Ok(match strategy {
         Strategy::Fixed => fixed(problem, paper_fixed_decision(cycle)),
         Strategy::Schedule => dp_forward(problem, &solve(problem, dp_cli::threads())),
-        Strategy::Policy => policy_run(problem, baked_policy()?),
+        Strategy::Policy => policy_run(problem, &baked_policy()?),
     })
 }
 

@@ -433,7 +433,7 @@ pub fn strategy_row(cycle: &str, label: &str, t: &Totals) -> String {
 /// with the EV's battery energy.
 pub fn comparison() -> Result<String, String> {
     let params = Params::default();
-    let policy = phhs::model::tables::baked_policy()?;
+    let policy = &phhs::model::tables::baked_policy()?;
     let mut out = String::from(COMPARISON_HEADER);
     for cycle in Cycle::ALL {
         let trace = SpeedTrace::builtin(cycle);
