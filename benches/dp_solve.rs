@@ -3,7 +3,7 @@
 //! grows with the grid size and the number of stages.
 //!
 //! `cargo bench --bench dp_solve`; `scripts/dp_bench_compare.py` sets it
-//! against the numpy reference in the same session.
+//! against the numpy reference in the same run.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use phhs::dp::{solve, Problem};

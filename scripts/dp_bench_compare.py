@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""The Rust DP solve against the numpy reference, measured in the same session.
+"""The Rust DP solve against the numpy reference, measured in the same run.
 
 Runs `cargo xtask dp` (the Rust optimiser; it reports the wall time of the
 backward recursion) and scripts/dp_numpy_baseline.py (the same recursion as
