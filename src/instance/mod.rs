@@ -86,6 +86,14 @@ impl From<BadArgument> for String {
 /// An argument as the glue hands it over: the value, or why there is none.
 pub type Arg<T> = Result<T, BadArgument>;
 
+/// A C string argument as a call log shows it: quoted, or `NULL`.
+fn quoted_or_null(text: Option<&str>) -> String {
+    match text {
+        Some(text) => format!("\"{text}\""),
+        None => "NULL".to_owned(),
+    }
+}
+
 /// The interface an importer asks for in `fmi2Instantiate`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Interface {
@@ -182,8 +190,9 @@ impl Instance {
         };
         instance.log.message_with(Status::Ok, Category::Calls, || {
             format!(
-                "fmi2Instantiate(instanceName = \"{}\", fmuResourceLocation = {:?})",
-                request.instance_name, request.resource_location
+                "fmi2Instantiate(instanceName = \"{}\", fmuResourceLocation = {})",
+                request.instance_name,
+                quoted_or_null(request.resource_location)
             )
         });
         Some(instance)
@@ -322,7 +331,17 @@ impl Instance {
     ) -> Status {
         self.call(
             Function::SetDebugLogging,
-            || format!("loggingOn = {logging_on}, categories = {categories:?}"),
+            || {
+                let categories = match categories {
+                    Ok(names) => names
+                        .iter()
+                        .map(|name| quoted_or_null(name.as_deref()))
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                    Err(_) => "NULL".to_owned(),
+                };
+                format!("loggingOn = {logging_on}, categories = [{categories}]")
+            },
             |inst| {
                 let mut names = Vec::new();
                 for (i, name) in categories?.iter().enumerate() {
@@ -342,7 +361,10 @@ impl Instance {
     pub fn setup_experiment(&mut self, start_time_s: f64, stop_time_s: Option<f64>) -> Status {
         self.call(
             Function::SetupExperiment,
-            || format!("startTime = {start_time_s}, stopTime = {stop_time_s:?}"),
+            || match stop_time_s {
+                Some(stop) => format!("startTime = {start_time_s}, stopTime = {stop}"),
+                None => format!("startTime = {start_time_s}, stopTime undefined"),
+            },
             |inst| {
                 let start_ticks = clock::ticks_from_seconds(start_time_s)
                     .map_err(|e| format!("startTime: {e}"))?;
@@ -622,6 +644,31 @@ mod tests {
             .any(|m| m.contains("unknown log category \"logEverything\"")));
         let (mut inst, _) = instance();
         assert_eq!(inst.set_debug_logging(true, Ok(&[None])), Status::Error);
+    }
+
+    #[test]
+    fn call_log_shows_arguments_as_c_values() {
+        let (mut inst, lines) = instance();
+        let calls = [Some("logCalls".to_owned()), None];
+        assert_eq!(inst.set_debug_logging(true, Ok(&calls[..1])), Status::Ok);
+        assert_eq!(inst.setup_experiment(0.5, None), Status::Ok);
+        assert_eq!(inst.set_debug_logging(true, Ok(&calls)), Status::Error);
+        let messages = lines.messages();
+        assert_eq!(
+            messages[0],
+            "fmi2SetupExperiment(startTime = 0.5, stopTime undefined)"
+        );
+        assert_eq!(
+            messages[1],
+            "fmi2SetDebugLogging(loggingOn = true, categories = [\"logCalls\", NULL])"
+        );
+        let (mut inst, lines) = instance();
+        assert_eq!(inst.set_debug_logging(true, Ok(&calls[..1])), Status::Ok);
+        assert_eq!(inst.setup_experiment(0.0, Some(10.0)), Status::Ok);
+        assert_eq!(
+            lines.messages()[0],
+            "fmi2SetupExperiment(startTime = 0, stopTime = 10)"
+        );
     }
 
     #[test]
