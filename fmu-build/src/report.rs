@@ -115,47 +115,17 @@ fn solve_dp(dir: &Path) -> Result<Vec<PathBuf>, String> {
     Ok(paths)
 }
 
-/// Creates `target/venv` if missing and installs the requirement files when
-/// any of them changed since the last install; returns the venv's python.
+/// The shared venv with the report's requirements and, when present, the
+/// Python suite's; returns its python.
 fn prepare_venv() -> Result<PathBuf, String> {
     let root = workspace::root();
-    let mut fingerprint = Vec::new();
-    let mut files = Vec::new();
-    for name in REQUIREMENT_FILES {
-        let path = root.join(name);
-        match fs::read(&path) {
-            Ok(bytes) => {
-                fingerprint.extend_from_slice(name.as_bytes());
-                fingerprint.extend_from_slice(&bytes);
-                files.push(path);
-            }
-            // The Python suite's file is optional for the report.
-            Err(_) if name.starts_with("tests/") => {}
-            Err(err) => return Err(format!("cannot read {name}: {err}")),
-        }
-    }
-    let venv = workspace::target_dir().join("venv");
-    let python = venv.join("bin").join("python");
-    if !python.is_file() {
-        println!("report: creating the Python venv {}", display(&venv));
-        let mut command = Command::new("python3");
-        command.args(["-m", "venv"]).arg(&venv);
-        workspace::run_checked(&mut command, "python3 -m venv (is python3-venv installed?)")?;
-    }
-    let stamp = venv.join(STAMP_NAME);
-    let wanted = package::sha256_hex(&fingerprint);
-    if fs::read_to_string(&stamp).ok().as_deref() != Some(wanted.as_str()) {
-        let mut command = Command::new(&python);
-        command.args(["-m", "pip", "install", "--disable-pip-version-check", "-q"]);
-        for file in &files {
-            println!("report: installing {}", display(file));
-            command.arg("-r").arg(file);
-        }
-        workspace::run_checked(&mut command, "pip install")?;
-        fs::write(&stamp, &wanted)
-            .map_err(|err| format!("cannot write {}: {err}", stamp.display()))?;
-    }
-    Ok(python)
+    let files: Vec<PathBuf> = REQUIREMENT_FILES
+        .iter()
+        .map(|name| root.join(name))
+        // The Python suite's file is optional for the report.
+        .filter(|path| path.is_file() || !path.starts_with(root.join("tests")))
+        .collect();
+    workspace::python_venv(&files, STAMP_NAME, "report:")
 }
 
 #[cfg(test)]

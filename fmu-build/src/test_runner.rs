@@ -248,40 +248,11 @@ fn python_tests(python_dir: &Path, fmu: &Path) -> bool {
     }
 }
 
-/// Creates `target/venv` if missing and installs the requirements when they
-/// changed since the last install; returns the venv's python.
+/// The shared venv with the Python suite's pinned requirements; returns its
+/// python.
 fn prepare_venv(python_dir: &Path) -> Result<PathBuf, String> {
     let requirements = python_dir.join("requirements.txt");
-    let pinned = fs::read(&requirements)
-        .map_err(|err| format!("cannot read {}: {err}", display(&requirements)))?;
-    let venv = workspace::target_dir().join("venv");
-    let python = venv.join("bin").join("python");
-    if !python.is_file() {
-        println!("[3/3] creating the Python venv {}", display(&venv));
-        let mut command = Command::new("python3");
-        command.args(["-m", "venv"]).arg(&venv);
-        workspace::run_checked(&mut command, "python3 -m venv (is python3-venv installed?)")?;
-    }
-    let stamp = venv.join("requirements.sha256");
-    let wanted = package::sha256_hex(&pinned);
-    if fs::read_to_string(&stamp).ok().as_deref() != Some(wanted.as_str()) {
-        println!("[3/3] installing {}", display(&requirements));
-        let mut command = Command::new(&python);
-        command
-            .args([
-                "-m",
-                "pip",
-                "install",
-                "--disable-pip-version-check",
-                "-q",
-                "-r",
-            ])
-            .arg(&requirements);
-        workspace::run_checked(&mut command, "pip install")?;
-        fs::write(&stamp, &wanted)
-            .map_err(|err| format!("cannot write {}: {err}", stamp.display()))?;
-    }
-    Ok(python)
+    workspace::python_venv(&[requirements], "requirements.sha256", "[3/3]")
 }
 
 #[cfg(test)]

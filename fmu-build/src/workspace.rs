@@ -1,8 +1,11 @@
 //! Paths of the workspace and helpers to run the tools it is built with.
 
 use std::ffi::OsStr;
+use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::Command;
+
+use crate::package;
 
 /// The workspace root (the `phhs` package), one level above this crate.
 pub fn root() -> PathBuf {
@@ -68,4 +71,43 @@ where
         .map(|w| w.as_ref().to_string_lossy().into_owned())
         .collect::<Vec<_>>()
         .join(" ")
+}
+
+/// Creates `target/venv` if missing and installs `requirements` into it
+/// when they changed since the last install recorded in `stamp_name`;
+/// returns the venv's python. Progress lines start with `prefix`.
+pub fn python_venv(
+    requirements: &[PathBuf],
+    stamp_name: &str,
+    prefix: &str,
+) -> Result<PathBuf, String> {
+    let mut fingerprint = Vec::new();
+    for file in requirements {
+        let bytes =
+            fs::read(file).map_err(|err| format!("cannot read {}: {err}", display(file)))?;
+        fingerprint.extend_from_slice(display(file).as_bytes());
+        fingerprint.extend_from_slice(&bytes);
+    }
+    let venv = target_dir().join("venv");
+    let python = venv.join("bin").join("python");
+    if !python.is_file() {
+        println!("{prefix} creating the Python venv {}", display(&venv));
+        let mut command = Command::new("python3");
+        command.args(["-m", "venv"]).arg(&venv);
+        run_checked(&mut command, "python3 -m venv (is python3-venv installed?)")?;
+    }
+    let stamp = venv.join(stamp_name);
+    let wanted = package::sha256_hex(&fingerprint);
+    if fs::read_to_string(&stamp).ok().as_deref() != Some(wanted.as_str()) {
+        let mut command = Command::new(&python);
+        command.args(["-m", "pip", "install", "--disable-pip-version-check", "-q"]);
+        for file in requirements {
+            println!("{prefix} installing {}", display(file));
+            command.arg("-r").arg(file);
+        }
+        run_checked(&mut command, "pip install")?;
+        fs::write(&stamp, &wanted)
+            .map_err(|err| format!("cannot write {}: {err}", stamp.display()))?;
+    }
+    Ok(python)
 }
