@@ -3,6 +3,10 @@
 
 #[macro_use]
 mod common;
+/// The raw ABI of the robustness tests, for its list of the 34 functions.
+#[path = "robust/abi.rs"]
+#[allow(dead_code)]
+mod raw_abi;
 
 use std::ffi::CStr;
 use std::ptr;
@@ -10,43 +14,7 @@ use std::ptr;
 use common::*;
 use fmi_sys::fmi2 as sys;
 use phhs::variables::BaseType;
-
-const FUNCTION_NAMES: [&str; 34] = [
-    "fmi2GetTypesPlatform",
-    "fmi2GetVersion",
-    "fmi2SetDebugLogging",
-    "fmi2Instantiate",
-    "fmi2FreeInstance",
-    "fmi2SetupExperiment",
-    "fmi2EnterInitializationMode",
-    "fmi2ExitInitializationMode",
-    "fmi2Terminate",
-    "fmi2Reset",
-    "fmi2GetReal",
-    "fmi2GetInteger",
-    "fmi2GetBoolean",
-    "fmi2GetString",
-    "fmi2SetReal",
-    "fmi2SetInteger",
-    "fmi2SetBoolean",
-    "fmi2SetString",
-    "fmi2GetFMUstate",
-    "fmi2SetFMUstate",
-    "fmi2FreeFMUstate",
-    "fmi2SerializedFMUstateSize",
-    "fmi2SerializeFMUstate",
-    "fmi2DeSerializeFMUstate",
-    "fmi2GetDirectionalDerivative",
-    "fmi2SetRealInputDerivatives",
-    "fmi2GetRealOutputDerivatives",
-    "fmi2DoStep",
-    "fmi2CancelStep",
-    "fmi2GetStatus",
-    "fmi2GetRealStatus",
-    "fmi2GetIntegerStatus",
-    "fmi2GetBooleanStatus",
-    "fmi2GetStringStatus",
-];
+use raw_abi::FUNCTION_NAMES;
 
 fn errors(lines: &[Line]) -> Vec<String> {
     lines
