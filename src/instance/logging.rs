@@ -139,27 +139,11 @@ impl Log {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::cell::RefCell;
-    use std::rc::Rc;
-
-    type Lines = Rc<RefCell<Vec<(Status, String, String)>>>;
-
-    struct Collect(Lines);
-
-    impl LogSink for Collect {
-        fn log(&self, status: Status, category: &str, message: &str) {
-            self.0
-                .borrow_mut()
-                .push((status, category.to_owned(), message.to_owned()));
-        }
-    }
+    use crate::instance::test_support::Lines;
 
     fn log(logging_on: bool) -> (Log, Lines) {
         let lines = Lines::default();
-        (
-            Log::new(Box::new(Collect(lines.clone())), logging_on),
-            lines,
-        )
+        (Log::new(lines.sink(), logging_on), lines)
     }
 
     #[test]
@@ -189,7 +173,7 @@ mod tests {
         let (log, lines) = log(false);
         log.message(Status::Ok, Category::Events, "event");
         log.message(Status::Error, Category::Error, "bad 5%");
-        let lines = lines.borrow();
+        let lines = lines.take();
         assert_eq!(lines.len(), 1);
         assert_eq!(lines[0].1, "logError");
         assert_eq!(lines[0].2, "bad 5%%");
@@ -201,10 +185,10 @@ mod tests {
         log.configure(true, &["logCalls"]).unwrap();
         log.message(Status::Ok, Category::Events, "event");
         log.message(Status::Ok, Category::Calls, "call");
-        assert_eq!(lines.borrow().len(), 1);
+        assert_eq!(lines.take().len(), 1);
         log.configure(true, &[]).unwrap();
         log.message(Status::Ok, Category::Events, "event");
-        assert_eq!(lines.borrow().len(), 2);
+        assert_eq!(lines.take().len(), 1);
     }
 
     #[test]

@@ -457,6 +457,11 @@ pub(crate) mod test_support {
         pub fn messages(&self) -> Vec<String> {
             self.take().into_iter().map(|(_, _, m)| m).collect()
         }
+
+        /// A log sink that appends to these lines.
+        pub fn sink(&self) -> Box<dyn LogSink> {
+            Box::new(Collect(self.clone()))
+        }
     }
 
     struct Collect(Lines);
@@ -482,17 +487,14 @@ pub(crate) mod test_support {
 
     pub fn instance() -> (Instance, Lines) {
         let lines = Lines::default();
-        let inst = Instance::instantiate(
-            &request(description::guid()),
-            Box::new(Collect(lines.clone())),
-        )
-        .expect("instantiates");
+        let inst = Instance::instantiate(&request(description::guid()), lines.sink())
+            .expect("instantiates");
         (inst, lines)
     }
 
     pub fn instance_with(request: &Instantiation) -> (Option<Instance>, Lines) {
         let lines = Lines::default();
-        let inst = Instance::instantiate(request, Box::new(Collect(lines.clone())));
+        let inst = Instance::instantiate(request, lines.sink());
         (inst, lines)
     }
 
