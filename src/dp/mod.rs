@@ -5,6 +5,7 @@ pub mod backward;
 pub mod bake;
 pub mod forward;
 pub mod problem;
+mod stage;
 
 pub use backward::{solve, solve_reference, Solution};
 pub use forward::{Run, StageRecord, Totals};
