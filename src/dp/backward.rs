@@ -171,8 +171,8 @@ impl Recursion<'_> {
 /// storage, so a worker that runs ahead never overwrites what a slower one
 /// still reads.
 struct Shared {
-    values: Vec<Vec<AtomicU64>>,
-    choices: Vec<Vec<AtomicU8>>,
+    /// In the order the stages are solved.
+    stages: Vec<StageResults>,
     /// Blocks claimed so far, over all stages in order.
     claimed: AtomicUsize,
     /// Blocks finished so far.
@@ -182,13 +182,9 @@ struct Shared {
 }
 
 impl Shared {
-    fn new(stages: usize, points: usize) -> Shared {
-        let zeros = |_| (0..points).map(|_| AtomicU64::new(0)).collect();
+    fn new(stages: Vec<StageResults>, points: usize) -> Shared {
         Shared {
-            values: (0..stages).map(zeros).collect(),
-            choices: (0..stages)
-                .map(|_| (0..points).map(|_| AtomicU8::new(0)).collect())
-                .collect(),
+            stages,
             claimed: AtomicUsize::new(0),
             finished: AtomicUsize::new(0),
             blocks_per_stage: points.div_ceil(BLOCK),
@@ -221,8 +217,9 @@ impl Shared {
 
     fn publish(&self, s: usize, range: Range<usize>, values: &[f64], choices: &[u8]) {
         for (i, j) in range.enumerate() {
-            self.values[s][j].store(values[i].to_bits(), Ordering::Relaxed);
-            self.choices[s][j].store(choices[i], Ordering::Relaxed);
+            let stage = &self.stages[s];
+            stage.values[j].store(values[i].to_bits(), Ordering::Relaxed);
+            stage.choices[j].store(choices[i], Ordering::Relaxed);
         }
         self.finished.fetch_add(1, Ordering::AcqRel);
     }
@@ -243,8 +240,23 @@ impl Shared {
     }
 
     fn load(&self, s: usize, into: &mut [f64]) {
-        for (value, stored) in into.iter_mut().zip(&self.values[s]) {
+        for (value, stored) in into.iter_mut().zip(&self.stages[s].values) {
             *value = f64::from_bits(stored.load(Ordering::Relaxed));
+        }
+    }
+}
+
+/// The cost-to-go and choices of one decision stage.
+struct StageResults {
+    values: Vec<AtomicU64>,
+    choices: Vec<AtomicU8>,
+}
+
+impl StageResults {
+    fn new(points: usize) -> Self {
+        StageResults {
+            values: (0..points).map(|_| AtomicU64::new(0)).collect(),
+            choices: (0..points).map(|_| AtomicU8::new(0)).collect(),
         }
     }
 }
@@ -287,21 +299,33 @@ fn run(problem: &Problem, threads: usize, evaluator: Evaluator) -> Solution {
     // Everything about a stage that does not depend on the cost-to-go,
     // stage by stage on all threads.
     let fast = evaluator == Evaluator::Fast;
-    let stages = parallel_map(stage_count, threads, |k| {
+    // The memory for the results is first touched here too, on all threads.
+    let prepared = parallel_map(stage_count, threads, |k| {
         let plan = StagePlan::new(problem, k, fast);
-        plan.has_decision().then(|| PreparedStage {
-            layout: fast.then(|| StageLayout::new(problem, &data, &plan)),
-            plan,
+        plan.has_decision().then(|| {
+            let stage = PreparedStage {
+                layout: fast.then(|| StageLayout::new(problem, &data, &plan)),
+                plan,
+            };
+            (stage, StageResults::new(n))
         })
     });
+    let (stages, results): (Vec<_>, Vec<_>) = prepared
+        .into_iter()
+        .map(|p| {
+            p.map_or((None, None), |(stage, results)| {
+                (Some(stage), Some(results))
+            })
+        })
+        .unzip();
     let recursion = Recursion {
         problem,
         data,
         stages,
         open_rewards: plans_open_rewards(problem),
     };
-    let decisions = recursion.stages.iter().filter(|p| p.is_some()).count();
-    let shared = Shared::new(decisions, n);
+    // Stages are solved last first.
+    let shared = Shared::new(results.into_iter().rev().flatten().collect(), n);
     let workers = threads.clamp(1, shared.blocks_per_stage);
     let initial = std::thread::scope(|scope| {
         let helpers: Vec<_> = (1..workers)
@@ -318,7 +342,7 @@ fn run(problem: &Problem, threads: usize, evaluator: Evaluator) -> Solution {
         }
         initial
     });
-    assemble(&recursion, &shared, initial)
+    assemble(&recursion, shared, initial)
 }
 
 /// `f(0), f(1), ..., f(n - 1)` on up to `threads` threads, in order.
@@ -361,7 +385,7 @@ fn plans_open_rewards(problem: &Problem) -> Vec<f64> {
         .collect()
 }
 
-fn assemble(recursion: &Recursion, shared: &Shared, initial: Vec<f64>) -> Solution {
+fn assemble(recursion: &Recursion, shared: Shared, initial: Vec<f64>) -> Solution {
     let problem = recursion.problem;
     let mut decision_index = vec![None; problem.stages.len()];
     let mut count = 0;
@@ -372,23 +396,19 @@ fn assemble(recursion: &Recursion, shared: &Shared, initial: Vec<f64>) -> Soluti
         }
     }
     // Stages were solved last first.
-    let cost_to_go = (0..count)
+    let (cost_to_go, choices) = shared
+        .stages
+        .into_iter()
         .rev()
-        .map(|s| {
-            let mut values = vec![0.0; problem.grid.points];
-            shared.load(s, &mut values);
-            values
+        .map(|stage| {
+            let values = stage.values.into_iter();
+            let choices = stage.choices.into_iter();
+            (
+                values.map(|v| f64::from_bits(v.into_inner())).collect(),
+                choices.map(AtomicU8::into_inner).collect(),
+            )
         })
-        .collect();
-    let choices = (0..count)
-        .rev()
-        .map(|s| {
-            shared.choices[s]
-                .iter()
-                .map(|c| c.load(Ordering::Relaxed))
-                .collect()
-        })
-        .collect();
+        .unzip();
     Solution {
         grid: problem.grid,
         decision_index,

@@ -221,9 +221,11 @@ pub(super) struct GridData {
     /// be from the weight of the exact shift between grid points: the
     /// rounding of the volumes, in grid steps.
     weight_tolerance: f64,
-    /// Per cell, an upper bound of `chord - energy_at` inside it
-    /// (`h^2/8 * max E''`, the energy being convex in the volume).
-    sag_j: Vec<f64>,
+    /// Per cell, `1 / rise`, and the weight by which the cell's sag (an
+    /// upper bound of `chord - energy_at` inside it, `h^2/8 * max E''`, the
+    /// energy being convex in the volume) moves the chord's inverse.
+    inverse_rise: Vec<f64>,
+    sag_weight: Vec<f64>,
     /// Per energy bucket, a cell whose upper energy is at least the bucket's top.
     bucket_cell: Vec<u32>,
     buckets_per_joule: f64,
@@ -254,7 +256,8 @@ impl GridData {
             error_j: Vec::with_capacity(cells),
             shifted_error_j: Vec::with_capacity(cells),
             weight_tolerance,
-            sag_j: Vec::with_capacity(cells),
+            inverse_rise: Vec::with_capacity(cells),
+            sag_weight: Vec::with_capacity(cells),
             bucket_cell: Vec::new(),
             buckets_per_joule: 0.0,
             capacity_j,
@@ -279,8 +282,9 @@ impl GridData {
             data.shifted_error_j
                 .push(error + weight_tolerance * steepest * (1.0 + 1e-6));
             // E'' = n p / V, largest at the cell's smaller volume.
-            data.sag_j
-                .push(h * h / 8.0 * n * pressures[a] / v * (1.0 + 1e-6) + rounding_j);
+            let sag_j = h * h / 8.0 * n * pressures[a] / v * (1.0 + 1e-6) + rounding_j;
+            data.inverse_rise.push(1.0 / rise);
+            data.sag_weight.push(sag_j / rise.abs());
         }
         data.index_energy_buckets();
         data
@@ -330,10 +334,8 @@ impl GridData {
     /// and where the chord lowered by the cell's sag reach `energy`.
     fn cost_bounds_at_energy(&self, cost: &[f64], energy: f64) -> (f64, f64) {
         let cell = self.cell_of_energy(energy);
-        let rise = self.rise[cell];
-        // `rise < 0`: the energy falls along the cell.
-        let chord_w = ((energy - self.energies[cell]) / rise).clamp(0.0, 1.0);
-        let low_w = (chord_w + self.sag_j[cell] / rise).max(0.0);
+        let chord_w = ((energy - self.energies[cell]) * self.inverse_rise[cell]).clamp(0.0, 1.0);
+        let low_w = (chord_w - self.sag_weight[cell]).max(0.0);
         let (low, high) = (cost[cell], cost[cell + 1]);
         let a = VolumeGrid::blend(low, high, low_w);
         let b = VolumeGrid::blend(low, high, chord_w);
@@ -344,7 +346,10 @@ impl GridData {
 }
 
 /// Grid points per block of the range-based evaluation.
-pub(super) const BLOCK: usize = 64;
+pub(super) const BLOCK: usize = 128;
+
+// A block's points fit the bits of one `u128` (see `reduce_block`).
+const _: () = assert!(BLOCK <= u128::BITS as usize);
 
 /// Where each course of one option's step lies on the grid: points
 /// `bounds[r]..bounds[r + 1]` run the course of rank `r`
@@ -356,29 +361,43 @@ struct CourseRanges {
 }
 
 impl CourseRanges {
-    fn new(problem: &Problem, data: &GridData, step: &ExactStep) -> Self {
+    /// The ranges of every step of a stage. The bisections run side by
+    /// side: each is a chain of dependent comparisons, and interleaving them
+    /// lets the processor overlap the chains.
+    fn for_steps(problem: &Problem, data: &GridData, steps: &[(u8, ExactStep)]) -> Vec<Self> {
         let n = data.grid.points;
-        let pumping = step.is_pumping();
-        let rank = |j: usize| {
+        let rank = |step: &ExactStep, j: usize| {
             problem
                 .drivetrain
                 .course(step, data.volumes[j], data.energies[j])
-                .rank(pumping)
+                .rank(step.is_pumping())
         };
-        let mut bounds = [0, 0, 0, 0, n];
-        for r in 1..4u8 {
-            let (mut lo, mut hi) = (bounds[r as usize - 1], n);
-            while lo < hi {
-                let mid = lo + (hi - lo) / 2;
-                if rank(mid) >= r {
-                    hi = mid;
-                } else {
-                    lo = mid + 1;
+        let mut all = vec![
+            CourseRanges {
+                bounds: [0, 0, 0, 0, n]
+            };
+            steps.len()
+        ];
+        for r in 1..4 {
+            let mut searches: Vec<(usize, usize)> =
+                all.iter().map(|c| (c.bounds[r - 1], n)).collect();
+            while searches.iter().any(|(lo, hi)| lo < hi) {
+                for ((lo, hi), (_, step)) in searches.iter_mut().zip(steps) {
+                    if *lo < *hi {
+                        let mid = *lo + (*hi - *lo) / 2;
+                        if usize::from(rank(step, mid)) >= r {
+                            *hi = mid;
+                        } else {
+                            *lo = mid + 1;
+                        }
+                    }
                 }
             }
-            bounds[r as usize] = lo;
+            for (c, (lo, _)) in all.iter_mut().zip(&searches) {
+                c.bounds[r] = *lo;
+            }
         }
-        CourseRanges { bounds }
+        all
     }
 
     fn of(&self, course: Course, pumping: bool) -> Range<usize> {
@@ -392,27 +411,42 @@ impl CourseRanges {
 /// maximisation keeps among equals, since they all end at the same state).
 fn torque_runs(plan: &StagePlan, ranges: &[CourseRanges]) -> Vec<TorqueRun> {
     let mut runs: Vec<TorqueRun> = Vec::new();
+    // What earlier options cover: disjoint ranges in ascending order.
     let mut covered: Vec<Range<usize>> = Vec::new();
     for (slot, ((_, step), r)) in plan.steps.iter().zip(ranges).enumerate() {
         let range = r.of(Course::TorqueLimited, step.is_pumping());
-        // Paint the parts of `range` that no earlier option covers.
-        let mut pieces = vec![range];
+        if range.is_empty() {
+            continue;
+        }
+        // Paint the gaps of `covered` inside `range`.
+        let mut from = range.start;
         for c in &covered {
-            pieces = pieces
-                .into_iter()
-                .flat_map(|p| {
-                    [p.start..p.end.min(c.start), p.start.max(c.end)..p.end]
-                        .into_iter()
-                        .filter(|q| q.start < q.end)
-                })
-                .collect();
+            if c.start >= range.end {
+                break;
+            }
+            if c.start > from {
+                runs.push((from..c.start, slot));
+            }
+            from = from.max(c.end);
         }
-        for piece in pieces {
-            covered.push(piece.clone());
-            runs.push((piece, slot));
+        if from < range.end {
+            runs.push((from..range.end, slot));
         }
+        merge_range(&mut covered, range);
     }
+    runs.sort_by_key(|(run, _)| run.start);
     runs
+}
+
+/// Adds `range` to the disjoint ascending ranges `covered`, merging where
+/// they meet.
+fn merge_range(covered: &mut Vec<Range<usize>>, range: Range<usize>) {
+    let first = covered.partition_point(|c| c.end < range.start);
+    let last = covered.partition_point(|c| c.start <= range.end);
+    let merged = covered[first..last]
+        .iter()
+        .fold(range, |m, c| m.start.min(c.start)..m.end.max(c.end));
+    covered.splice(first..last, [merged]);
 }
 
 /// Grid points with the same first torque-limited option (its slot).
@@ -431,11 +465,7 @@ pub(super) struct StageLayout {
 
 impl StageLayout {
     pub(super) fn new(problem: &Problem, data: &GridData, plan: &StagePlan) -> StageLayout {
-        let ranges: Vec<CourseRanges> = plan
-            .steps
-            .iter()
-            .map(|(_, step)| CourseRanges::new(problem, data, step))
-            .collect();
+        let ranges = CourseRanges::for_steps(problem, data, &plan.steps);
         let shifts = plan
             .steps
             .iter()
@@ -687,6 +717,9 @@ impl<'a> StageSolver<'a> {
         bounds: (&mut [f64], &mut [f64]),
         best_lower: &mut [f64],
     ) {
+        if let Some(reward) = self.plan.constant_reward {
+            return self.shifted_bounds_constant(shift, first, bounds, best_lower, reward);
+        }
         match self.plan.curve {
             RewardCurve::Linear(slope) => {
                 self.shifted_bounds_with(shift, first, bounds, best_lower, |start, end| {
@@ -699,6 +732,8 @@ impl<'a> StageSolver<'a> {
         }
     }
 
+    /// [`StageSolver::shifted_bounds`] for a reward that depends on the
+    /// start and end energy through `reward`.
     #[inline(always)]
     fn shifted_bounds_with(
         &self,
@@ -709,35 +744,64 @@ impl<'a> StageSolver<'a> {
         reward: impl Fn(f64, f64) -> f64,
     ) {
         let n = upper.len();
-        let lower = &mut lower[..n];
+        let (lower, best_lower) = (&mut lower[..n], &mut best_lower[..n]);
         let data = self.data;
         let cell = (first as i64 + shift.offset) as usize;
         let cells = cell..cell + n;
-        let best_lower = &mut best_lower[..n];
         let starts = &data.energies[first..first + n];
         let (e0, rise) = (&data.energies[cells.clone()], &data.rise[cells.clone()]);
         let (c1, c2) = (&data.c1[cells.clone()], &data.c2[cells.clone()]);
         let error = &data.shifted_error_j[cells.clone()];
-        let low = &self.next[cells.clone()];
-        let high = &self.next[cell + 1..cell + 1 + n];
+        let (low, high) = (&self.next[cells], &self.next[cell + 1..cell + 1 + n]);
         let w = shift.weight;
         let (a, b) = (shift.first_term, shift.second_term);
         let sensitivity = self.plan.sensitivity;
         let tolerance = data.weight_tolerance;
         let margin = self.value_margin;
-        let constant = self.plan.constant_reward.unwrap_or(0.0);
         for i in 0..n {
             let energy = e0[i] + w * rise[i] + a * c1[i] - b * c2[i];
-            let rise_j = high[i] - low[i];
-            let cost = low[i] + w * rise_j;
-            let value = reward(starts[i], energy) + constant + cost;
-            // A constant reward over a level cell is exact: the model's
+            let cost_rise = high[i] - low[i];
+            let value = reward(starts[i], energy) + (low[i] + w * cost_rise);
+            let slack = sensitivity * error[i] + tolerance * cost_rise.abs() + margin;
+            upper[i] = value + slack;
+            lower[i] = value - slack;
+            best_lower[i] = if lower[i] > best_lower[i] {
+                lower[i]
+            } else {
+                best_lower[i]
+            };
+        }
+    }
+
+    /// [`StageSolver::shifted_bounds`] for a reward that is the same for
+    /// every start and end: only the cost-to-go varies.
+    fn shifted_bounds_constant(
+        &self,
+        shift: &Shift,
+        first: usize,
+        (lower, upper): (&mut [f64], &mut [f64]),
+        best_lower: &mut [f64],
+        reward: f64,
+    ) {
+        let n = upper.len();
+        let (lower, best_lower) = (&mut lower[..n], &mut best_lower[..n]);
+        let cell = (first as i64 + shift.offset) as usize;
+        let (low, high) = (
+            &self.next[cell..cell + n],
+            &self.next[cell + 1..cell + 1 + n],
+        );
+        let w = shift.weight;
+        let tolerance = self.data.weight_tolerance;
+        let margin = self.value_margin;
+        for i in 0..n {
+            let cost_rise = high[i] - low[i];
+            let value = reward + (low[i] + w * cost_rise);
+            // Over a level cell the value is exact: the model's
             // interpolation gives `low` whatever the weight.
-            let exact = sensitivity == 0.0 && rise_j == 0.0;
-            let slack = if exact {
+            let slack = if cost_rise == 0.0 {
                 0.0
             } else {
-                sensitivity * error[i] + tolerance * rise_j.abs() + margin
+                tolerance * cost_rise.abs() + margin
             };
             upper[i] = value + slack;
             lower[i] = value - slack;
@@ -795,10 +859,18 @@ impl<'a> StageSolver<'a> {
             let lower = &scratch.lower[slot * BLOCK..(slot + 1) * BLOCK];
             let upper = &scratch.upper[slot * BLOCK..(slot + 1) * BLOCK];
             let crossing = self.layout.ranges[slot].of(Course::Crossing, step.is_pumping());
+            if !reaches(&upper[span.clone()], &scratch.best_lower[span.clone()]) {
+                continue;
+            }
+            // The points where the slot may win, as bits: a loop without
+            // branches, then one pass over the few set bits.
+            let mut may_win = 0u128;
             for jj in span {
-                if upper[jj] < scratch.best_lower[jj] {
-                    continue;
-                }
+                may_win |= u128::from(upper[jj] >= scratch.best_lower[jj]) << jj;
+            }
+            while may_win != 0 {
+                let jj = may_win.trailing_zeros() as usize;
+                may_win &= may_win - 1;
                 let j = block.start + jj;
                 let end = || {
                     if crossing.contains(&j) {
@@ -852,6 +924,21 @@ impl<'a> StageSolver<'a> {
         self.plan.reward(self.problem, step, start_j, energy)
             + self.data.grid.interpolate(self.next, volume)
     }
+}
+
+/// Whether any of `upper` reaches the `lower` beside it: four running
+/// maxima of the differences, which the processor keeps apart.
+fn reaches(upper: &[f64], lower: &[f64]) -> bool {
+    let mut gaps = [f64::NEG_INFINITY; 4];
+    let (upper4, lower4) = (upper.chunks_exact(4), lower.chunks_exact(4));
+    let tail = upper4.remainder().iter().zip(lower4.remainder());
+    for (u, l) in upper4.zip(lower4) {
+        for lane in 0..4 {
+            let gap = u[lane] - l[lane];
+            gaps[lane] = if gap > gaps[lane] { gap } else { gaps[lane] };
+        }
+    }
+    gaps.iter().any(|&g| g >= 0.0) || tail.into_iter().any(|(u, l)| u >= l)
 }
 
 /// The part of `range` inside `outer`, as a range inside `outer` (empty at
