@@ -64,6 +64,20 @@ fn fast_solver_equals_the_reference_bit_for_bit_on_any_thread_count() {
     }
 }
 
+#[test]
+fn fast_solver_equals_the_reference_over_a_whole_cycle() {
+    // Every stage of UDDS: the shifted bounds, the window ends, the known
+    // ends shared between options and the level cells all occur.
+    for objective in Objective::ALL {
+        let problem = cycle_problem(Cycle::Udds, 150, objective);
+        assert_eq!(
+            solve(&problem, 2),
+            solve_reference(&problem),
+            "{objective:?}"
+        );
+    }
+}
+
 /// Every sequence of `options` over the stages of `problem`, by the model's
 /// step function: the best objective.
 fn exhaustive_best(problem: &Problem) -> f64 {

@@ -20,9 +20,15 @@
 //!   moves the gas volume by the same amount from every start, so its end
 //!   lies at the same place in the cell a fixed number of cells away: its
 //!   bounds over a block are one loop over contiguous arrays.
+//!   An end given by its stored energy is bounded by the chord of the
+//!   cell it lies in and the chord lowered by the cell's sag.
 //! * Only the options whose upper bound reaches the best lower bound at a
 //!   point are finished exactly, so the maximum and the first maximising
-//!   option are those of the full evaluation.
+//!   option are those of the full evaluation. Values the bounds already
+//!   give exactly (ends at a known state, a constant reward over a level
+//!   cell) are not evaluated again, and a known end an earlier option
+//!   reached from the same start is not evaluated at all: same value, later
+//!   index.
 //!
 //! [`Drivetrain::step_from`]: crate::model::Drivetrain::step_from
 //! [`Drivetrain::exact_step`]: crate::model::Drivetrain::exact_step
@@ -348,9 +354,6 @@ impl GridData {
 /// Grid points per block of the range-based evaluation.
 pub(super) const BLOCK: usize = 128;
 
-// A block's points fit the bits of one `u128` (see `reduce_block`).
-const _: () = assert!(BLOCK <= u128::BITS as usize);
-
 /// Where each course of one option's step lies on the grid: points
 /// `bounds[r]..bounds[r + 1]` run the course of rank `r`
 /// ([`Course::rank`]); found by bisection, since the courses come in rank
@@ -658,51 +661,58 @@ impl<'a> StageSolver<'a> {
             // The two courses are next to each other along the grid.
             let span = clip(&(crossing.start..displacement.end));
             let (crossing, displacement) = (clip(&crossing), clip(&displacement));
-            let lower = &mut scratch.lower[slot * BLOCK..(slot + 1) * BLOCK];
-            let upper = &mut scratch.upper[slot * BLOCK..(slot + 1) * BLOCK];
-            let best_lower = &mut scratch.best_lower;
-            let known_end = &mut scratch.known_end;
-            let mut bound_one = |j: usize, end: StepEnd| {
-                let jj = j - block.start;
-                if let StepEnd::Known {
-                    volume_m3,
-                    energy_j,
-                } = end
-                {
-                    // The value of a step depends on the option only
-                    // through its end: a known end an earlier slot reached
-                    // from this start has the same value, and the earlier
-                    // option wins the tie.
-                    if known_end[jj] == (volume_m3, energy_j) {
-                        (lower[jj], upper[jj]) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
-                        return;
-                    }
-                    known_end[jj] = (volume_m3, energy_j);
-                }
-                (lower[jj], upper[jj]) = self.bounds(step, data.energies[j], end);
-                best_lower[jj] = best_lower[jj].max(lower[jj]);
-            };
             for j in crossing {
-                bound_one(j, dt.crossing_end(step, data.volumes[j], data.energies[j]));
+                let end = dt.crossing_end(step, data.volumes[j], data.energies[j]);
+                self.bound_end(scratch, slot, (j, j - block.start), end);
             }
             let shifted = match &self.layout.shifts[slot] {
                 Some(shift) => within(&shift.starts, &displacement),
                 None => displacement.end..displacement.end,
             };
             for j in (displacement.start..shifted.start).chain(shifted.end..displacement.end) {
-                bound_one(j, dt.displacement_limited_end(step, data.volumes[j]));
+                let end = dt.displacement_limited_end(step, data.volumes[j]);
+                self.bound_end(scratch, slot, (j, j - block.start), end);
             }
             if let (Some(shift), false) = (&self.layout.shifts[slot], shifted.is_empty()) {
                 let at = shifted.start - block.start..shifted.end - block.start;
+                let in_slot = slot * BLOCK + at.start..slot * BLOCK + at.end;
                 self.shifted_bounds(
                     shift,
                     shifted.start,
-                    (&mut lower[at.clone()], &mut upper[at.clone()]),
-                    &mut best_lower[at],
+                    (
+                        &mut scratch.lower[in_slot.clone()],
+                        &mut scratch.upper[in_slot],
+                    ),
+                    &mut scratch.best_lower[at],
                 );
             }
             scratch.spans[slot] = span.start - block.start..span.end - block.start;
         }
+    }
+
+    /// Stores the bounds of `slot` ending at `end` from grid point `j`,
+    /// block point `jj`. The value of a step depends on the option only
+    /// through its end: a known end (a window end, or the switch point) that
+    /// an earlier slot reached from this start has the same value, and the
+    /// earlier option wins the tie, so the later one is left out.
+    #[inline(always)]
+    fn bound_end(&self, scratch: &mut Scratch, slot: usize, (j, jj): (usize, usize), end: StepEnd) {
+        let at = slot * BLOCK + jj;
+        if let StepEnd::Known {
+            volume_m3,
+            energy_j,
+        } = end
+        {
+            if scratch.known_end[jj] == (volume_m3, energy_j) {
+                (scratch.lower[at], scratch.upper[at]) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
+                return;
+            }
+            scratch.known_end[jj] = (volume_m3, energy_j);
+        }
+        let step = &self.plan.steps[slot].1;
+        let (lower, upper) = self.bounds(step, self.data.energies[j], end);
+        (scratch.lower[at], scratch.upper[at]) = (lower, upper);
+        scratch.best_lower[jj] = scratch.best_lower[jj].max(lower);
     }
 
     /// Bounds of a displacement-limited option from the starts
@@ -862,15 +872,10 @@ impl<'a> StageSolver<'a> {
             if !reaches(&upper[span.clone()], &scratch.best_lower[span.clone()]) {
                 continue;
             }
-            // The points where the slot may win, as bits: a loop without
-            // branches, then one pass over the few set bits.
-            let mut may_win = 0u128;
             for jj in span {
-                may_win |= u128::from(upper[jj] >= scratch.best_lower[jj]) << jj;
-            }
-            while may_win != 0 {
-                let jj = may_win.trailing_zeros() as usize;
-                may_win &= may_win - 1;
+                if upper[jj] < scratch.best_lower[jj] {
+                    continue;
+                }
                 let j = block.start + jj;
                 let end = || {
                     if crossing.contains(&j) {
@@ -885,7 +890,7 @@ impl<'a> StageSolver<'a> {
     }
 
     /// Bounds `(lower, upper)` of the value of an option ending at `end`.
-    #[inline]
+    #[inline(always)]
     fn bounds(&self, step: &ExactStep, start_j: f64, end: StepEnd) -> (f64, f64) {
         let grid = &self.data.grid;
         let margin = self.value_margin;
