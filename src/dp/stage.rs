@@ -210,7 +210,7 @@ impl RewardCurve {
 /// Hermite interpolant of the energy between grid points with its error
 /// bound, one array per coefficient so that loops over cells vectorise.
 pub(super) struct GridData {
-    pub(super) grid: VolumeGrid,
+    grid: VolumeGrid,
     volumes: Vec<f64>,
     energies: Vec<f64>,
     /// Per cell `a`: `H(w) = E_a + w rise + w (1 - w) ((1 - w) c1 - w c2)`,
@@ -235,7 +235,7 @@ pub(super) struct GridData {
     /// Per energy bucket, a cell whose upper energy is at least the bucket's top.
     bucket_cell: Vec<u32>,
     buckets_per_joule: f64,
-    pub(super) capacity_j: f64,
+    capacity_j: f64,
 }
 
 impl GridData {
@@ -573,13 +573,13 @@ impl Scratch {
 
 /// One decision stage with `J_{k+1}` known.
 pub(super) struct StageSolver<'a> {
-    pub(super) problem: &'a Problem,
-    pub(super) data: &'a GridData,
-    pub(super) plan: &'a StagePlan,
-    pub(super) layout: &'a StageLayout,
-    pub(super) next: &'a [f64],
+    problem: &'a Problem,
+    data: &'a GridData,
+    plan: &'a StagePlan,
+    layout: &'a StageLayout,
+    next: &'a [f64],
     /// Rounding allowance of a value computed from the bounds.
-    pub(super) value_margin: f64,
+    value_margin: f64,
 }
 
 impl<'a> StageSolver<'a> {
@@ -773,13 +773,12 @@ impl<'a> StageSolver<'a> {
             let cost_rise = high[i] - low[i];
             let value = reward(starts[i], energy) + (low[i] + w * cost_rise);
             let slack = sensitivity * error[i] + tolerance * cost_rise.abs() + margin;
-            upper[i] = value + slack;
-            lower[i] = value - slack;
-            best_lower[i] = if lower[i] > best_lower[i] {
-                lower[i]
-            } else {
-                best_lower[i]
-            };
+            record(
+                value,
+                slack,
+                (&mut lower[i], &mut upper[i]),
+                &mut best_lower[i],
+            );
         }
     }
 
@@ -813,13 +812,12 @@ impl<'a> StageSolver<'a> {
             } else {
                 tolerance * cost_rise.abs() + margin
             };
-            upper[i] = value + slack;
-            lower[i] = value - slack;
-            best_lower[i] = if lower[i] > best_lower[i] {
-                lower[i]
-            } else {
-                best_lower[i]
-            };
+            record(
+                value,
+                slack,
+                (&mut lower[i], &mut upper[i]),
+                &mut best_lower[i],
+            );
         }
     }
 
@@ -929,6 +927,19 @@ impl<'a> StageSolver<'a> {
         self.plan.reward(self.problem, step, start_j, energy)
             + self.data.grid.interpolate(self.next, volume)
     }
+}
+
+/// Stores the bounds `value ± slack` and raises `best_lower` to the lower
+/// one (without a branch, so that loops of it vectorise).
+#[inline(always)]
+fn record(value: f64, slack: f64, (lower, upper): (&mut f64, &mut f64), best_lower: &mut f64) {
+    *upper = value + slack;
+    *lower = value - slack;
+    *best_lower = if *lower > *best_lower {
+        *lower
+    } else {
+        *best_lower
+    };
 }
 
 /// Whether any of `upper` reaches the `lower` beside it: four running
