@@ -22,6 +22,7 @@
 
 use std::ops::Range;
 use std::sync::atomic::{AtomicU64, AtomicU8, AtomicUsize, Ordering};
+use std::sync::OnceLock;
 
 use super::problem::Problem;
 use super::stage::{GridData, Scratch, StageLayout, StagePlan, StageSolver, BLOCK};
@@ -105,19 +106,23 @@ pub fn solve(problem: &Problem, threads: usize) -> Solution {
     run(problem, threads.max(1), evaluator)
 }
 
-/// A decision stage, prepared: its plan and, for the fast evaluator, where
-/// its options run on the grid.
+/// A decision stage, prepared: its plan, for the fast evaluator where its
+/// options run on the grid, and the storage of its results.
 struct PreparedStage {
     plan: StagePlan,
     layout: Option<StageLayout>,
+    results: StageResults,
 }
 
 /// Stages to solve and where their results go.
 struct Recursion<'a> {
     problem: &'a Problem,
+    evaluator: Evaluator,
     data: GridData,
-    /// Per stage, `None` for a stage without decision.
-    stages: Vec<Option<PreparedStage>>,
+    /// Per stage, once prepared: `None` for a stage without decision.
+    stages: Vec<OnceLock<Option<PreparedStage>>>,
+    /// Stages prepared ahead so far, from the last one down.
+    prepared_ahead: AtomicUsize,
     open_rewards: Vec<f64>,
 }
 
@@ -149,10 +154,45 @@ impl StageWork<'_> {
 }
 
 impl Recursion<'_> {
+    /// Stage `k`, prepared by this call if no thread has done so yet.
+    fn stage(&self, k: usize) -> Option<&PreparedStage> {
+        self.stages[k].get_or_init(|| self.prepare(k)).as_ref()
+    }
+
+    /// Everything about stage `k` that does not depend on the cost-to-go;
+    /// `None` for a stage without decision.
+    fn prepare(&self, k: usize) -> Option<PreparedStage> {
+        let fast = self.evaluator == Evaluator::Fast;
+        let plan = StagePlan::new(self.problem, k, fast);
+        plan.has_decision().then(|| PreparedStage {
+            layout: fast.then(|| StageLayout::new(self.problem, &self.data, &plan)),
+            plan,
+            results: StageResults::new(self.problem.grid.points),
+        })
+    }
+
+    /// Prepares the next stage no thread has taken up yet, in the order the
+    /// recursion needs them; false when every stage has been taken up.
+    fn prepare_ahead(&self) -> bool {
+        if self.prepared_ahead.load(Ordering::Relaxed) >= self.stages.len() {
+            return false;
+        }
+        let taken = self.prepared_ahead.fetch_add(1, Ordering::Relaxed);
+        let Some(k) = self.stages.len().checked_sub(taken + 1) else {
+            return false;
+        };
+        self.stage(k);
+        true
+    }
+
     /// The work of decision stage `k` from `next` = `J_{k+1}`.
-    fn stage_work<'a>(&'a self, k: usize, next: &'a [f64]) -> Option<StageWork<'a>> {
-        let stage = self.stages[k].as_ref()?;
-        Some(match &stage.layout {
+    fn stage_work<'a>(
+        &'a self,
+        k: usize,
+        stage: &'a PreparedStage,
+        next: &'a [f64],
+    ) -> StageWork<'a> {
+        match &stage.layout {
             None => StageWork::Reference { k, next },
             Some(layout) => StageWork::Fast(StageSolver::new(
                 self.problem,
@@ -161,18 +201,16 @@ impl Recursion<'_> {
                 layout,
                 next,
             )),
-        })
+        }
     }
 }
 
-/// The results of every decision stage, in the order they are solved (the
-/// last stage first), written block by block by whichever worker claims the
-/// block and read once the stage is complete. Each stage has its own
-/// storage, so a worker that runs ahead never overwrites what a slower one
-/// still reads.
+/// The progress of the recursion over the decision stages, in the order
+/// they are solved (the last stage first): their blocks are claimed and
+/// finished by whichever worker comes first. The results of each stage go
+/// to its own storage, so a worker that runs ahead never overwrites what a
+/// slower one still reads.
 struct Shared {
-    /// In the order the stages are solved.
-    stages: Vec<StageResults>,
     /// Blocks claimed so far, over all stages in order.
     claimed: AtomicUsize,
     /// Blocks finished so far.
@@ -182,9 +220,8 @@ struct Shared {
 }
 
 impl Shared {
-    fn new(stages: Vec<StageResults>, points: usize) -> Shared {
+    fn new(points: usize) -> Shared {
         Shared {
-            stages,
             claimed: AtomicUsize::new(0),
             finished: AtomicUsize::new(0),
             blocks_per_stage: points.div_ceil(BLOCK),
@@ -215,33 +252,30 @@ impl Shared {
         }
     }
 
-    fn publish(&self, s: usize, range: Range<usize>, values: &[f64], choices: &[u8]) {
+    fn publish(&self, to: &StageResults, range: Range<usize>, values: &[f64], choices: &[u8]) {
         for (i, j) in range.enumerate() {
-            let stage = &self.stages[s];
-            stage.values[j].store(values[i].to_bits(), Ordering::Relaxed);
-            stage.choices[j].store(choices[i], Ordering::Relaxed);
+            to.values[j].store(values[i].to_bits(), Ordering::Relaxed);
+            to.choices[j].store(choices[i], Ordering::Relaxed);
         }
         self.finished.fetch_add(1, Ordering::AcqRel);
     }
 
-    /// Waits until every block of solved-stage `s` is finished: spins
-    /// briefly (a block takes microseconds), then yields.
-    fn wait(&self, s: usize) {
+    /// Waits until every block of solved-stage `s` is finished, preparing
+    /// stages ahead meanwhile; then spins briefly (a block takes
+    /// microseconds), then yields.
+    fn wait(&self, s: usize, recursion: &Recursion) {
         let target = (s + 1) * self.blocks_per_stage;
         let mut spins = 0u32;
         while self.finished.load(Ordering::Acquire) < target {
+            if recursion.prepare_ahead() {
+                continue;
+            }
             if spins < 1000 {
                 spins += 1;
                 std::hint::spin_loop();
             } else {
                 std::thread::yield_now();
             }
-        }
-    }
-
-    fn load(&self, s: usize, into: &mut [f64]) {
-        for (value, stored) in into.iter_mut().zip(&self.stages[s].values) {
-            *value = f64::from_bits(stored.load(Ordering::Relaxed));
         }
     }
 }
@@ -259,6 +293,12 @@ impl StageResults {
             choices: (0..points).map(|_| AtomicU8::new(0)).collect(),
         }
     }
+
+    fn load(&self, into: &mut [f64]) {
+        for (value, stored) in into.iter_mut().zip(&self.values) {
+            *value = f64::from_bits(stored.load(Ordering::Relaxed));
+        }
+    }
 }
 
 /// One worker: every stage in turn, solving the blocks it claims. All
@@ -272,21 +312,22 @@ fn worker(recursion: &Recursion, shared: &Shared) -> Vec<f64> {
     let mut scratch = Scratch::new(problem.options.len());
     let mut s = 0;
     for k in (0..problem.stages.len()).rev() {
-        let Some(work) = recursion.stage_work(k, &next) else {
+        let Some(stage) = recursion.stage(k) else {
             // No decision: J_k = r_open + J_{k+1} exactly (V' = V on the grid).
             for value in next.iter_mut() {
                 *value += recursion.open_rewards[k];
             }
             continue;
         };
+        let work = recursion.stage_work(k, stage, &next);
         while let Some(range) = shared.claim(s) {
             let n = range.len();
             let (values, options) = (&mut current[..n], &mut choice[..n]);
             work.solve(problem, range.clone(), values, options, &mut scratch);
-            shared.publish(s, range, &current[..n], &choice[..n]);
+            shared.publish(&stage.results, range, &current[..n], &choice[..n]);
         }
-        shared.wait(s);
-        shared.load(s, &mut next);
+        shared.wait(s, recursion);
+        stage.results.load(&mut next);
         s += 1;
     }
     next
@@ -294,38 +335,17 @@ fn worker(recursion: &Recursion, shared: &Shared) -> Vec<f64> {
 
 fn run(problem: &Problem, threads: usize, evaluator: Evaluator) -> Solution {
     let n = problem.grid.points;
-    let stage_count = problem.stages.len();
-    let data = GridData::new(problem);
-    // Everything about a stage that does not depend on the cost-to-go,
-    // stage by stage on all threads.
-    let fast = evaluator == Evaluator::Fast;
-    // The memory for the results is first touched here too, on all threads.
-    let prepared = parallel_map(stage_count, threads, |k| {
-        let plan = StagePlan::new(problem, k, fast);
-        plan.has_decision().then(|| {
-            let stage = PreparedStage {
-                layout: fast.then(|| StageLayout::new(problem, &data, &plan)),
-                plan,
-            };
-            (stage, StageResults::new(n))
-        })
-    });
-    let (stages, results): (Vec<_>, Vec<_>) = prepared
-        .into_iter()
-        .map(|p| {
-            p.map_or((None, None), |(stage, results)| {
-                (Some(stage), Some(results))
-            })
-        })
-        .unzip();
+    // Stages are prepared as the workers come to them, and ahead of them
+    // while they wait for the others at the end of a stage.
     let recursion = Recursion {
         problem,
-        data,
-        stages,
+        evaluator,
+        data: GridData::new(problem),
+        stages: (0..problem.stages.len()).map(|_| OnceLock::new()).collect(),
+        prepared_ahead: AtomicUsize::new(0),
         open_rewards: plans_open_rewards(problem),
     };
-    // Stages are solved last first.
-    let shared = Shared::new(results.into_iter().rev().flatten().collect(), n);
+    let shared = Shared::new(n);
     let workers = threads.clamp(1, shared.blocks_per_stage);
     let initial = std::thread::scope(|scope| {
         let helpers: Vec<_> = (1..workers)
@@ -342,29 +362,7 @@ fn run(problem: &Problem, threads: usize, evaluator: Evaluator) -> Solution {
         }
         initial
     });
-    assemble(&recursion, shared, initial)
-}
-
-/// `f(0), f(1), ..., f(n - 1)` on up to `threads` threads, in order.
-fn parallel_map<T: Send>(n: usize, threads: usize, f: impl Fn(usize) -> T + Sync) -> Vec<T> {
-    let threads = threads.clamp(1, n.max(1));
-    if threads == 1 {
-        return (0..n).map(f).collect();
-    }
-    let chunk = n.div_ceil(threads);
-    std::thread::scope(|scope| {
-        let f = &f;
-        let parts: Vec<_> = (0..n)
-            .step_by(chunk)
-            .map(|start| {
-                scope.spawn(move || (start..(start + chunk).min(n)).map(f).collect::<Vec<T>>())
-            })
-            .collect();
-        parts
-            .into_iter()
-            .flat_map(|p| p.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
-            .collect()
-    })
+    assemble(recursion, initial)
 }
 
 fn plans_open_rewards(problem: &Problem) -> Vec<f64> {
@@ -385,32 +383,32 @@ fn plans_open_rewards(problem: &Problem) -> Vec<f64> {
         .collect()
 }
 
-fn assemble(recursion: &Recursion, shared: Shared, initial: Vec<f64>) -> Solution {
-    let problem = recursion.problem;
-    let mut decision_index = vec![None; problem.stages.len()];
-    let mut count = 0;
-    for (k, stage) in recursion.stages.iter().enumerate() {
-        if stage.is_some() {
-            decision_index[k] = Some(count);
-            count += 1;
-        }
-    }
-    // Stages were solved last first.
-    let (cost_to_go, choices) = shared
+fn assemble(recursion: Recursion, initial: Vec<f64>) -> Solution {
+    let grid = recursion.problem.grid;
+    let stages: Vec<Option<PreparedStage>> = recursion
         .stages
         .into_iter()
-        .rev()
-        .map(|stage| {
-            let values = stage.values.into_iter();
-            let choices = stage.choices.into_iter();
-            (
-                values.map(|v| f64::from_bits(v.into_inner())).collect(),
-                choices.map(AtomicU8::into_inner).collect(),
-            )
-        })
-        .unzip();
+        .map(|stage| stage.into_inner().flatten())
+        .collect();
+    let mut decision_index = vec![None; stages.len()];
+    let mut cost_to_go = Vec::new();
+    let mut choices = Vec::new();
+    for (k, stage) in stages.into_iter().enumerate() {
+        let Some(stage) = stage else { continue };
+        decision_index[k] = Some(cost_to_go.len());
+        let results = stage.results;
+        let values = results.values.into_iter();
+        cost_to_go.push(values.map(|v| f64::from_bits(v.into_inner())).collect());
+        choices.push(
+            results
+                .choices
+                .into_iter()
+                .map(AtomicU8::into_inner)
+                .collect(),
+        );
+    }
     Solution {
-        grid: problem.grid,
+        grid,
         decision_index,
         cost_to_go,
         choices,
