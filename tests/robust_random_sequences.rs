@@ -37,6 +37,25 @@ proptest! {
     }
 }
 
+/// A sequence the random search found: control.mode = dpSchedule, then a
+/// run of 10 s steps with the inputs left at zero. The schedule gives notice
+/// once the cycle it was baked for moves off: fmi2Warning in the middle of
+/// the run, a step done all the same.
+#[test]
+fn a_dp_schedule_run_warns_mid_run_when_it_leaves_its_cycle() {
+    let bytes = [
+        0, 218, 11, 0, 0, 232, 62, 85, 238, 26, 0, 0, 2, 0, 0, 99, 114, 0, 0, 0, 0, 2, 0, 0, 22, 3,
+        0, 0, 0, 0, 4, 2, 173,
+    ];
+    let transcript = run_program(api(), &bytes).unwrap_or_else(|problem| panic!("{problem}"));
+    assert!(
+        transcript
+            .lines()
+            .any(|l| l.starts_with("Run(") && l.ends_with("-> fmi2Warning")),
+        "{transcript}"
+    );
+}
+
 fn pseudo_random_programs(count: usize) -> Vec<Vec<u8>> {
     let mut seed = 0x2545_f491_4f6c_dd1du64;
     (0..count)

@@ -652,6 +652,9 @@ const SET_STATE_RESTORES_PHASE: bool = true;
 struct Slot {
     inst: Instance,
     expected: Expected,
+    /// Whether the logger gets warnings: logging on with `logWarning`
+    /// among the categories. Errors it always gets.
+    warnings_logged: bool,
 }
 
 struct SavedState {
@@ -941,6 +944,7 @@ impl Run {
                 self.slots[slot] = Some(Slot {
                     inst,
                     expected: Expected::fresh(),
+                    warnings_logged: setup.logging_on != 0,
                 });
                 Ok(())
             }
@@ -1015,7 +1019,8 @@ impl Run {
         let illegal = log
             .iter()
             .any(|r| r.status == ERROR && r.text().contains(&illegal_line));
-        let warned = log.iter().any(|r| r.status == WARNING);
+        // A warning must be explained in the log, where the log gets it.
+        let warned = log.iter().any(|r| r.status == WARNING) || !self.slot(slot).warnings_logged;
         let as_predicted = match predict {
             Predict::Ok => status == OK || (status == WARNING && warned),
             Predict::Error => status == ERROR && !illegal,
@@ -1285,20 +1290,24 @@ impl Run {
             }),
             Op::Run(_, count, h) => {
                 let mut t_ns = time_ns;
+                // A step that warns has been done: the model may give notice
+                // (a DP schedule run that leaves its cycle) at any step.
+                let mut warned = false;
                 for k in 0..*count {
                     let s = inst.do_step(t_ns as f64 * 1e-9, *h);
-                    if s != OK && k > 0 {
+                    warned |= s == WARNING;
+                    if !matches!(s, OK | WARNING) && k > 0 {
                         return Err(format!(
                             "step {k} of a run of good steps: {}",
                             status_name(s)
                         ));
                     }
-                    if s != OK {
+                    if !matches!(s, OK | WARNING) {
                         return Ok(Outcome::of(s));
                     }
                     t_ns += ticks(*h);
                 }
-                Outcome::of(OK)
+                Outcome::of(if warned { WARNING } else { OK })
             }
             Op::GetState(..) => {
                 let mut pointer = own_pointer.unwrap_or(ptr::null_mut());
@@ -1409,6 +1418,10 @@ impl Run {
             }
             _ => None,
         };
+        if let Op::DebugLogging(_, on, categories, _) = op {
+            self.slot_mut(slot).warnings_logged =
+                *on && (categories.is_empty() || categories.contains(&"logWarning"));
+        }
         let e = &mut self.slot_mut(slot).expected;
         match op {
             Op::Setup(_, start, _) => e.time_ns = ticks(*start),
