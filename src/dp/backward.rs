@@ -114,16 +114,24 @@ struct PreparedStage {
     results: StageResults,
 }
 
+/// A stage, prepared.
+enum Prepared {
+    /// Every option leaves the clutch open: `J_k = r_open + J_{k+1}`.
+    Open {
+        reward: f64,
+    },
+    Decision(Box<PreparedStage>),
+}
+
 /// Stages to solve and where their results go.
 struct Recursion<'a> {
     problem: &'a Problem,
     evaluator: Evaluator,
     data: GridData,
-    /// Per stage, once prepared: `None` for a stage without decision.
-    stages: Vec<OnceLock<Option<PreparedStage>>>,
+    /// Per stage, once prepared.
+    stages: Vec<OnceLock<Prepared>>,
     /// Stages prepared ahead so far, from the last one down.
     prepared_ahead: AtomicUsize,
-    open_rewards: Vec<f64>,
 }
 
 /// How one stage is solved, given `J_{k+1}`.
@@ -155,20 +163,24 @@ impl StageWork<'_> {
 
 impl Recursion<'_> {
     /// Stage `k`, prepared by this call if no thread has done so yet.
-    fn stage(&self, k: usize) -> Option<&PreparedStage> {
-        self.stages[k].get_or_init(|| self.prepare(k)).as_ref()
+    fn stage(&self, k: usize) -> &Prepared {
+        self.stages[k].get_or_init(|| self.prepare(k))
     }
 
-    /// Everything about stage `k` that does not depend on the cost-to-go;
-    /// `None` for a stage without decision.
-    fn prepare(&self, k: usize) -> Option<PreparedStage> {
+    /// Everything about stage `k` that does not depend on the cost-to-go.
+    fn prepare(&self, k: usize) -> Prepared {
         let fast = self.evaluator == Evaluator::Fast;
         let plan = StagePlan::new(self.problem, k, fast);
-        plan.has_decision().then(|| PreparedStage {
+        if !plan.has_decision() {
+            return Prepared::Open {
+                reward: plan.open_reward(),
+            };
+        }
+        Prepared::Decision(Box::new(PreparedStage {
             layout: fast.then(|| StageLayout::new(self.problem, &self.data, &plan)),
             plan,
             results: StageResults::new(self.problem.grid.points),
-        })
+        }))
     }
 
     /// Prepares the next stage no thread has taken up yet, in the order the
@@ -312,12 +324,15 @@ fn worker(recursion: &Recursion, shared: &Shared) -> Vec<f64> {
     let mut scratch = Scratch::new(problem.options.len());
     let mut s = 0;
     for k in (0..problem.stages.len()).rev() {
-        let Some(stage) = recursion.stage(k) else {
-            // No decision: J_k = r_open + J_{k+1} exactly (V' = V on the grid).
-            for value in next.iter_mut() {
-                *value += recursion.open_rewards[k];
+        let stage = match recursion.stage(k) {
+            Prepared::Open { reward } => {
+                // Exactly, since V' = V on the grid.
+                for value in next.iter_mut() {
+                    *value += reward;
+                }
+                continue;
             }
-            continue;
+            Prepared::Decision(stage) => stage,
         };
         let work = recursion.stage_work(k, stage, &next);
         while let Some(range) = shared.claim(s) {
@@ -343,7 +358,6 @@ fn run(problem: &Problem, threads: usize, evaluator: Evaluator) -> Solution {
         data: GridData::new(problem),
         stages: (0..problem.stages.len()).map(|_| OnceLock::new()).collect(),
         prepared_ahead: AtomicUsize::new(0),
-        open_rewards: plans_open_rewards(problem),
     };
     let shared = Shared::new(n);
     let workers = threads.clamp(1, shared.blocks_per_stage);
@@ -365,30 +379,15 @@ fn run(problem: &Problem, threads: usize, evaluator: Evaluator) -> Solution {
     assemble(recursion, initial)
 }
 
-fn plans_open_rewards(problem: &Problem) -> Vec<f64> {
-    problem
-        .stages
-        .iter()
-        .map(|stage| {
-            let inputs = stage.inputs();
-            let limit =
-                problem
-                    .ev
-                    .regen_limit_j(&inputs, stage.duration_s, problem.params().tire_radius_m);
-            let open = problem
-                .drivetrain
-                .step_energies(&inputs, stage.duration_s, None, 0.0, 0.0);
-            problem.objective.reward(&open, &problem.ev, limit)
-        })
-        .collect()
-}
-
 fn assemble(recursion: Recursion, initial: Vec<f64>) -> Solution {
     let grid = recursion.problem.grid;
     let stages: Vec<Option<PreparedStage>> = recursion
         .stages
         .into_iter()
-        .map(|stage| stage.into_inner().flatten())
+        .map(|stage| match stage.into_inner() {
+            Some(Prepared::Decision(stage)) => Some(*stage),
+            _ => None,
+        })
         .collect();
     let mut decision_index = vec![None; stages.len()];
     let mut cost_to_go = Vec::new();

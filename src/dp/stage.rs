@@ -109,6 +109,11 @@ impl StagePlan {
         }
     }
 
+    /// The reward of the open clutch.
+    pub(super) fn open_reward(&self) -> f64 {
+        self.open_reward
+    }
+
     /// Whether any option engages: otherwise the stage has no decision.
     pub(super) fn has_decision(&self) -> bool {
         !self.steps.is_empty()
