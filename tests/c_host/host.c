@@ -467,6 +467,20 @@ static long resident_kib(void) {
     return pages_resident * (sysconf(_SC_PAGESIZE) / 1024);
 }
 
+/* Prints the resident set after the `warm_up` first and after all `total`
+ * cycles of `cycles_of`; with `check`, fails when it grew by more than
+ * `limit_kib` in between. */
+static void report_growth(const char *cycles_of, unsigned long warm_up, long before_kib,
+                          unsigned long total, long after_kib, int check, long limit_kib) {
+    long growth_kib = after_kib - before_kib;
+    printf("host: %lu %s; resident set %ld KiB after %lu, %ld KiB after %lu (growth %ld KiB)\n",
+           total, cycles_of, before_kib, warm_up, after_kib, total, growth_kib);
+    if (check) {
+        CHECK(growth_kib <= limit_kib, "resident set grew by %ld KiB over the %s", growth_kib,
+              cycles_of);
+    }
+}
+
 /* Whether `path` is still mapped in the process (a dlclose that left it
  * loaded would keep its statics alive and hide what an unload loses). */
 static int still_loaded(const char *path) {
@@ -541,14 +555,9 @@ int main(int argc, char **argv) {
     long before_kib = resident_kib();
     for (unsigned long i = warm_up; i < cycles; i++) life(&api, guid, &r, i);
     long after_kib = resident_kib();
-    printf("host: %lu instantiate/free cycles; resident set %ld KiB after %lu, %ld KiB after %lu "
-           "(growth %ld KiB)\n",
-           cycles, before_kib, warm_up, after_kib, cycles, after_kib - before_kib);
-    if (check_rss) {
-        /* 10 000 leaked instances of even 100 bytes would be ~1 MiB. */
-        CHECK(after_kib - before_kib <= 256, "resident set grew by %ld KiB",
-              after_kib - before_kib);
-    }
+    /* 10 000 leaked instances of even 100 bytes would be ~1 MiB. */
+    report_growth("instantiate/free cycles", warm_up, before_kib, cycles, after_kib, check_rss,
+                  256);
 
     /* The DP modes: every instance decodes ~1-2 MB of tables and frees them. */
     unsigned long dp_warm_up = dp_cycles < 3 ? dp_cycles : 3;
@@ -556,14 +565,9 @@ int main(int argc, char **argv) {
     before_kib = resident_kib();
     dp_lives(&api, guid, &r, drive, dp_warm_up, dp_cycles);
     after_kib = resident_kib();
-    printf("host: %lu DP instantiate/step/free cycles (dpSchedule udds, dpSchedule jp1015, "
-           "dpPolicy); resident set %ld KiB after %lu, %ld KiB after %lu (growth %ld KiB)\n",
-           dp_cycles, before_kib, dp_warm_up, after_kib, dp_cycles, after_kib - before_kib);
-    if (check_rss) {
-        /* A table kept per instance would be 0.9 MiB or more each time. */
-        CHECK(after_kib - before_kib <= 512, "resident set grew by %ld KiB over the DP cycles",
-              after_kib - before_kib);
-    }
+    /* A table kept per instance would be 0.9 MiB or more each time. */
+    report_growth("DP instantiate/step/free cycles (dpSchedule udds, dpSchedule jp1015, dpPolicy)",
+                  dp_warm_up, before_kib, dp_cycles, after_kib, check_rss, 512);
     CHECK(live_allocations == 0, "%ld blocks from allocateMemory not freed", live_allocations);
 
     /* Unload and load again, as importers that close an FMU do; each load
