@@ -352,6 +352,16 @@ static void drive_cycle(const Api *api, const char *guid, const Refs *r, const C
     api->FreeInstance(c);
 }
 
+/* Takes the instance's FMU state into `state` and returns it serialized:
+ * `size` bytes, to be freed by the caller. */
+static char *serialized_state(const Api *api, Component c, FmuState *state, size_t *size) {
+    CALL_OK(api->GetFMUstate(c, state));
+    CALL_OK(api->SerializedFMUstateSize(c, *state, size));
+    char *bytes = malloc(*size);
+    CALL_OK(api->SerializeFMUstate(c, *state, bytes, *size));
+    return bytes;
+}
+
 /* One instance's whole life, with an FMU state round trip and a refused call. */
 static void life(const Api *api, const char *guid, const Refs *r, unsigned long i) {
     char name[64];
@@ -363,11 +373,8 @@ static void life(const Api *api, const char *guid, const Refs *r, unsigned long 
     CALL_OK(api->SetReal(c, inputs, 2, values));
     for (int k = 0; k < 5; k++) CALL_OK(api->DoStep(c, k * 0.2, 0.2, 0));
     FmuState state = NULL, copy = NULL;
-    CALL_OK(api->GetFMUstate(c, &state));
     size_t size = 0;
-    CALL_OK(api->SerializedFMUstateSize(c, state, &size));
-    char *bytes = malloc(size);
-    CALL_OK(api->SerializeFMUstate(c, state, bytes, size));
+    char *bytes = serialized_state(api, c, &state, &size);
     CALL_OK(api->DeSerializeFMUstate(c, bytes, size, &copy));
     CALL_OK(api->SetFMUstate(c, copy));
     CALL_OK(api->FreeFMUstate(c, &copy));
@@ -416,11 +423,8 @@ static void dp_life(const Api *api, const char *guid, const Refs *r, const Cycle
     run_stages(api, c, r, cycle, 0, 30, 1);
 
     FmuState state = NULL, copy = NULL;
-    CALL_OK(api->GetFMUstate(c, &state));
     size_t size = 0;
-    CALL_OK(api->SerializedFMUstateSize(c, state, &size));
-    char *bytes = malloc(size);
-    CALL_OK(api->SerializeFMUstate(c, state, bytes, size));
+    char *bytes = serialized_state(api, c, &state, &size);
     Component twin = initialized_in(api, guid, "twin", r, FIXED, UDDS);
     if (twin) {
         run_stages(api, twin, r, cycle, 0, 5, 1);
