@@ -5,8 +5,8 @@ Same physics as the Rust optimiser (src/dp, with the stage transition of
 src/model/drivetrain/exact.rs): backward Bellman recursion over the stages of a
 1 Hz drive cycle, state = gas volume on a uniform grid with linear
 interpolation of the cost-to-go, 41 options (clutch open, 20 displacements
-0.02..0.05 L/rev times ratios 2.5 and 5), default parameters of the design
-card. Per stage, every option and grid point is computed at once as a
+0.02..0.05 L/rev times ratios 2.5 and 5), default parameters (docs/model.md,
+"Parameters"). Per stage, every option and grid point is computed at once as a
 (40, N) array, every regime of the closed-form step is evaluated and selected
 with np.where. Nothing is skipped: this is the plain vectorised recursion.
 
@@ -22,7 +22,7 @@ import time
 
 import numpy as np
 
-# Default parameters (design card, section 6).
+# Default parameters (docs/model.md, "Parameters").
 TIRE_RADIUS_M = 0.36
 GEAR_I0_IG = 1.0 * 3.0
 MAX_DISPLACEMENT = 0.05e-3

@@ -25,7 +25,7 @@ def items(results):
          "Eq. 2 multiplies the torque by eta for both directions, eq. 17 divides by it, eqs 7 and 9 put it in the "
          "numerator of a minimum displacement.",
          "Pumping absorbs p q / (2 pi eta) at the shaft, motoring delivers p q eta / (2 pi): the losses always "
-         "cost energy (design card, section 2)."),
+         "cost energy (docs/model.md, \"Pump/motor\")."),
         ("Which gears the pump speed and torque see (eqs 2, 6, 17, 19)",
          "Eq. 2 has i0 ig but no coupler ratio, eq. 17 has i ig but no i0, eq. 19 has all three.",
          "w_p = (u/r) i0 ig i and the pump torque appears at the wheels times i i0 ig, everywhere."),
@@ -34,7 +34,7 @@ def items(results):
          f"minimum working pressure of {p1}; eq. 4 needs V1, the volume at {p1}.",
          f"Both readings are run. Table 2's efficiencies follow from its pressures through eq. 4-5 only if {v0} is "
          f"the gas volume at the {p1} start (see the bench section); the leakage is fitted under that reading, and "
-         f"the FMU's vehicle default keeps {v0} at the {p0} precharge (design card)."),
+         f"the FMU's vehicle default keeps {v0} at the {p0} precharge (docs/model.md, \"Bench set-up\")."),
         ("\"Initial pressure\" (Section 4.1 and eq. 3)",
          f"The text calls {p0} the accumulator's initial pressure, but the bench starts at the {p1} minimum "
          "working pressure, and eq. 3 calls p0 the initial pressure.",
@@ -74,7 +74,7 @@ def items(results):
          f"The {paper.BATTERY_VOLTAGE_V:g} V rated voltage and a total weight sit under \"Pump\"; the vehicle pump's "
          f"maximum displacement is {q_vehicle}, but the DP's options run to {q_dp_max}.",
          f"{paper.BATTERY_VOLTAGE_V:g} V is the battery's voltage; the vehicle pump has q_max = {q_dp_max} so that "
-         "every DP option is feasible (design card)."),
+         "every DP option is feasible (docs/model.md, \"Parameters\")."),
         ("Constraint (3) of Section 3",
          "\"The displacement of the hydraulic pump is no greater than the rated speed of the pump.\"",
          "Read as eq. 18, 0 <= q <= q_max."),
@@ -85,13 +85,13 @@ def items(results):
         ("The vehicle's unstated parameters",
          "Only the mass, the motor and pump efficiencies and the battery are given; r, i0, ig, f, Cd, A, delta, the "
          "rated pump speed are not.",
-         "The design card's values (section 6), chosen so that eqs 17-19 can all hold and the ratio choice "
-         "matters; they are why the absolute energies differ from the paper's."),
+         "This project's values (docs/model.md, \"Parameters\"), chosen so that eqs 17-19 can all hold and the "
+         "ratio choice matters; they are why the absolute energies differ from the paper's."),
         ("The DP's objective and reach (eqs 11-16)",
          "Eq. 12 sums p(k) dV (a right Riemann sum), with dV = q w i dt missing the 1/(2 pi) of a displacement per "
          "revolution; eq. 16 only ever fills the accumulator; the time step and state grid are not given.",
          "The exact integral of p dV, Q = q w_p / (2 pi); discharging on traction is an option; the cycle's 1 Hz "
-         "samples as stages and a gas-volume grid (design card, section 4)."),
+         "samples as stages and a gas-volume grid (docs/model.md, \"Dynamic programming\")."),
         ("What Table 4 measures",
          "\"The amount of electricity consumed\" without a unit; the last column is headed \"growth rate\" but is a "
          f"saving; the UDDS saving is printed as {100 * paper.TABLE4_PRINTED_SAVING['udds']:g} %.",

@@ -61,7 +61,7 @@ def kinetic_energy_j(rpm):
 
 
 def bench_parameters(convention, leakage_m3_per_s_per_pa, pump_efficiency=paper.PUMP_EFFICIENCY):
-    """FMU parameters of the bench set-up (design card, section 6)."""
+    """FMU parameters of the bench set-up (docs/model.md, "Bench set-up")."""
     p0, v0, _ = CONVENTIONS[convention]
     return {
         "control.mode": "external",

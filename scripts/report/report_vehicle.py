@@ -131,8 +131,8 @@ def write(doc, fmu, root, out, stage_count, dp_json_paths):
 
     setup_table(doc, fmu, drive)
     doc.paragraph(
-        f"The vehicle is the design card's (section 6): the paper's {paper.VEHICLE_MASS_KG:.0f} kg (Table 3) with "
-        "the road load, radius "
+        "The vehicle (docs/model.md, \"Parameters\") is "
+        f"the paper's {paper.VEHICLE_MASS_KG:.0f} kg (Table 3) with the road load, radius "
         "and ratios this project chose, since the paper does not give them. A backward master turns each 1 s "
         "stage of the cycle into the FMU's inputs (mean speed, eq. 8 wheel torque demand) and steps the FMU once "
         "per stage. The strategies: " + "; ".join(f"*{vehicle.STRATEGY_TITLES[s]}*" for s in vehicle.STRATEGIES)
@@ -187,7 +187,7 @@ def write(doc, fmu, root, out, stage_count, dp_json_paths):
 PREDICTION_KEYS = {"fixed": "fixed", "dp": "schedule", "policy": "policy"}
 OBJECTIVE_TITLES = {
     "recovered": "energy stored while braking (the paper's eqs 11-13)",
-    "reused": "energy given back to the wheels (the design card's default, baked)",
+    "reused": "energy given back to the wheels (the default objective, baked)",
     "battery": "the EV's battery energy (beyond the paper)",
 }
 
@@ -318,17 +318,18 @@ def setup_table(doc, fmu, drive):
             ["mass m", f"{s('vehicle.mass'):.0f} kg", "paper Table 3; FMU default"],
             ["rolling resistance f, drag Cd A, rotating-mass factor delta",
              f"{road['rolling_resistance']}, {road['drag_coefficient']} x {road['frontal_area_m2']} m^2, "
-             f"{road['rotating_mass_factor']}", "design card (report's road load)"],
+             f"{road['rotating_mass_factor']}", "docs/model.md, \"Road load\" (report's road load)"],
             ["tyre radius r, ratios i0, ig", f"{s('vehicle.tireRadius')} m, {s('vehicle.transmissionRatio'):g}, "
-                                            f"{s('vehicle.finalDriveRatio'):g}", "design card; FMU defaults"],
+                                            f"{s('vehicle.finalDriveRatio'):g}",
+             "docs/model.md, \"Parameters\"; FMU defaults"],
             ["coupler ratios", f"{s('control.ratioLow'):g}, {s('control.ratioHigh'):g}", "paper Section 3"],
             ["pump q_max, rated speed, efficiency",
              f"{s('pump.maxDisplacement') * 1e3:.3f} L/rev, {s('pump.ratedSpeed') * 60 / (2 * np.pi):.0f} rpm, "
-             f"{s('pump.efficiency')}", "design card; FMU defaults"],
+             f"{s('pump.efficiency')}", "docs/model.md, \"Parameters\"; FMU defaults"],
             ["accumulator p0, V0, p_min, p_max",
              f"{s('accumulator.prechargePressure') / 1e6:g} MPa, {s('accumulator.prechargeVolume') * 1e3:g} L, "
              f"{s('accumulator.minPressure') / 1e6:g} MPa, {s('accumulator.maxPressure') / 1e6:g} MPa",
-             "design card; FMU defaults"],
+             "docs/model.md, \"Parameters\"; FMU defaults"],
             ["clutch open at or below", f"{s('control.minSpeed'):g} m/s", "FMU default"],
             ["EV motor efficiency, regeneration limit",
              f"{drive.motor_efficiency}, {drive.regen_torque_limit_nm:.0f} N m at the wheels "
@@ -382,8 +383,9 @@ def discussion(doc, electricity, no_regen, energy, objectives, readings, drive, 
             + " here"
             + ("" if whole_cycles else " (for the simulated segment only)")
             + ". Read as kWh or Ah they would be a small fraction of the energy the road load alone needs. The "
-            "paper gives only the mass of its vehicle; the road load, radius and ratios here are the design "
-            "card's, so the absolute consumption is not comparable, only the relative savings are."
+            "paper gives only the mass of its vehicle; the road load, radius and ratios here are this project's "
+            "(docs/model.md, \"Parameters\"), so the absolute consumption is not comparable, only the relative "
+            "savings are."
         )
     if all("none" in electricity[c] for c in cycles):
         regen_share = {}
@@ -429,7 +431,8 @@ def discussion(doc, electricity, no_regen, energy, objectives, readings, drive, 
             + f" (computed from its Table 4). The saving is {compare_word(ours[udds], ours[jp], 'larger', 'smaller')} "
             f"on UDDS than on 10-15, {'as' if same_order else 'unlike'} in the paper. "
             + fixed_rule_remark(energy, cycles)
-            + " The baked DP maximises the energy given back to the wheels (the design card's default objective) and "
+            + " The baked DP maximises the energy given back to the wheels (the default objective, "
+            "docs/model.md, \"Dynamic programming\") and "
             "may discharge on traction; the paper's DP maximises the energy stored while braking (eqs 11-16)"
             + (", and with that objective the optimiser's optimum here saves "
                + ", ".join(f"{pct(objectives[f'{c}/recovered']['saving_vs_fixed'])} on {paper.CYCLE_TITLES[c]}"
@@ -483,7 +486,7 @@ def cycle_table(doc, stats):
         ["cycle", "duration [s]", "distance [km]", "max speed [mph] (paper)", "braking events",
          "braking energy at wheels [kJ]", "mean / max deceleration [m/s^2]"],
         rows,
-        caption="The cycles as simulated (braking energy from the road-load model of the design card)",
+        caption="The cycles as simulated (braking energy from the road-load model of docs/model.md, \"Road load\")",
     )
 
 

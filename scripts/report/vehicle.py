@@ -1,7 +1,7 @@
 """Section 4.2: the vehicle on the two drive cycles, co-simulated with the FMU.
 
-A backward master: the cycle fixes the speed, the road load (eq. 8, design card
-section 2) fixes the wheel torque demand of every 1 s stage, and the FMU answers
+A backward master: the cycle fixes the speed, the road load (eq. 8, docs/model.md,
+"Road load") fixes the wheel torque demand of every 1 s stage, and the FMU answers
 with the PHHS torque and the torque left to the friction brakes and the electric
 motor. Three strategies per cycle:
 
@@ -24,7 +24,7 @@ import paper
 
 GRAVITY_MPS2 = 9.81
 
-# Road load of the design card, section 6 (the FMU takes the demand as an input,
+# Road load of docs/model.md, "Road load" (the FMU takes the demand as an input,
 # so these live in the master, as they do in the project's Rust backward model).
 ROAD_LOAD = {
     "mass_kg": paper.VEHICLE_MASS_KG,
@@ -109,7 +109,7 @@ class Stages:
 
 
 def backward_stages(time_s, speed_mps, cycle, road=ROAD_LOAD):
-    """Mean speed and wheel torque demand of every stage (design card, section 2)."""
+    """Mean speed and wheel torque demand of every stage (docs/model.md, "Road load")."""
     dt = np.diff(time_s)
     mean_speed = 0.5 * (speed_mps[:-1] + speed_mps[1:])
     accel = np.diff(speed_mps) / dt

@@ -1,4 +1,5 @@
-"""Closed-form reference model of the PHHS (design card, sections 2-3).
+"""Closed-form reference model of the PHHS (docs/model.md, "Accumulator",
+"Pump/motor", "Coupler and driveline" and "Operating logic").
 
 Written from the physics, not from the Rust code, so that the FMU can be
 checked against an independent implementation:
@@ -69,7 +70,7 @@ ENERGY_NAMES = {
 
 @dataclass(frozen=True)
 class Params:
-    """The vehicle case of the design card (section 6), fixed controller."""
+    """The vehicle case (docs/model.md, "Parameters"), fixed controller."""
 
     fixed_displacement_m3_per_rev: float = 0.035e-3
     fixed_ratio: float = 2.5

@@ -34,7 +34,8 @@ def test_gas_energy_is_the_integral_of_p_dv_and_the_paper_eq4():
         eq4 = p1 * v1 / (n - 1) * ((p1 / p) ** ((1 - n) / n) - 1)
         assert gas.energy(v) == pytest.approx(eq4, rel=1e-12)
         assert gas.volume_for_energy(gas.energy(v)) == pytest.approx(v, rel=1e-13)
-    # The design-card form cancels at the empty state, to well below a microjoule.
+    # The (p V - p_min V_empty) / (n - 1) form of docs/model.md, "Accumulator", cancels
+    # at the empty state, to well below a microjoule.
     assert abs(gas.energy(gas.empty_volume_m3)) < 1e-9
     # 25 L at 5 MPa, window 5.6..31.5 MPa: about 206 kJ.
     assert 200e3 < gas.capacity_j < 210e3

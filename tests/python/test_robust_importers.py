@@ -53,7 +53,7 @@ HOSTILE_DIR = "dir with spaces %41 %% {braces} ünïcødé ☃"
 
 def udds_stages():
     """(speed m/s, torque N.m) per 1 s stage: the backward road-load model of
-    the design card (mean speed and acceleration of each second)."""
+    docs/model.md, "Road load" (mean speed and acceleration of each second)."""
     mass, g, rolling, cd, area, delta, radius = 3600.0, 9.81, 0.010, 0.40, 3.5, 1.05, 0.36
     with open(REPO_ROOT / "data" / "cycles" / "udds.csv", newline="") as f:
         speeds = [float(row["speed_mps"]) for row in csv.DictReader(f)]

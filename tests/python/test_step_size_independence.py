@@ -1,6 +1,7 @@
 """With constant inputs the result must not depend on how the master splits
-time (design card, section 3): the same piecewise-constant schedule, changing
-only at multiples of 2 s, run with communication steps from 1 ms to 2 s."""
+time (docs/model.md, "Operating logic"): the same piecewise-constant
+schedule, changing only at multiples of 2 s, run with communication steps
+from 1 ms to 2 s."""
 
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""fmpy's validator and the interface named by the design card (section 5)."""
+"""fmpy's validator and the interface of docs/model.md, "Interface"."""
 
 from fmpy.validation import validate_fmu
 
