@@ -8,6 +8,7 @@ mod host;
 mod model_xml;
 mod package;
 mod report;
+mod sweep;
 mod test_runner;
 mod workspace;
 
@@ -32,6 +33,10 @@ commands:
                               the short CI variant)
   dp --cycle FILE [...]       the DP optimiser on a drive cycle (--help for its options);
      --bake | --check | --compare   write / verify data/tables/, compare strategies
+  sweep --spec FILE --out DIR [--scheduler ADDRESS] [--workers N]
+                              a design-space sweep of the FMU on Dask (a LocalCluster,
+                              or the scheduler at ADDRESS): DIR/results.parquet and
+                              DIR/report.html (see the README, Design sweeps)
   readme-table                print the variable table in Markdown, for README.md
   help                        print this text";
 
@@ -47,6 +52,7 @@ fn main() -> ExitCode {
         "test" => test_runner::run(rest),
         "report" => report::run(rest),
         "dp" => dp_cli::run(rest),
+        "sweep" => sweep::run(rest),
         "readme-table" => docs::print_readme_table(rest),
         "help" | "--help" | "-h" => {
             println!("{USAGE}");
