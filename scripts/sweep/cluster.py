@@ -97,7 +97,7 @@ def client_for(scheduler=None, workers=None, dashboard_address="127.0.0.1:8787",
     with Client(scheduler) as client:
         log(f"Dask scheduler {scheduler}; dashboard {client.dashboard_link}")
         with tempfile.TemporaryDirectory(prefix="phhs-sweep-") as directory:
-            client.upload_file(str(package_zip(directory)), load=False)
+            client.upload_file(str(package_zip(directory)))
         if workers:
             log(f"waiting for {workers} workers")
             client.wait_for_workers(workers)
