@@ -8,7 +8,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from . import report, run, spec as spec_module, store
+from . import plan as plan_module, report, run, spec as spec_module, store
 
 DEFAULT_FMU = Path(__file__).resolve().parents[2] / "target" / "fmu" / "phhs.fmu"
 
@@ -35,14 +35,20 @@ def parser():
         default=2.0,
         help="write the rows done at least this often: what a crash can lose (default: %(default)s)",
     )
+    p.add_argument(
+        "--points-per-task",
+        type=int,
+        help="points in one Dask task (default: some 20 000 stages' worth, at least 4 tasks per worker)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     return p
 
 
 def main(argv=None):
     args = parser().parse_args(argv)
-    if args.workers is not None and args.workers < 1:
-        parser().error("--workers must be at least 1")
+    for name in ("workers", "points_per_task"):
+        if getattr(args, name) is not None and getattr(args, name) < 1:
+            parser().error(f"--{name.replace('_', '-')} must be at least 1")
     try:
         if args.check or args.report_only:
             return _without_running(args)
@@ -57,6 +63,7 @@ def main(argv=None):
             progress=not args.quiet,
             report=not args.no_report,
             flush_s=args.flush_seconds,
+            points_per_task=args.points_per_task,
         )
     except spec_module.SpecError as err:
         print(f"error: {err}", file=sys.stderr)
@@ -76,8 +83,6 @@ def main(argv=None):
 
 
 def _without_running(args):
-    from . import plan as plan_module
-
     spec = spec_module.load(args.spec, args.fmu)
     plan = plan_module.make(spec, progress=not args.quiet)
     if args.check:

@@ -7,11 +7,17 @@
 * The FMU goes to every worker, also later ones, in a worker plugin that carries its
   bytes: the worker writes it once into its local directory (named by its sha256),
   unpacks it once and keeps one `LoadedFmu`, whose instances the worker's tasks reuse.
-* A route is a task of its own whose result is the route (its CSV text is in the graph),
-  and each point a task on the route's result, keyed by the point's hash. Every task is a
-  pure function of its inputs, so the scheduler recomputes what a lost worker held or ran.
+* A route is a task of its own whose result is the route (its CSV text is in the graph).
+  The points of a route go to tasks on the route's result in chunks, each keyed by the
+  hash of its points' keys: a task of a few tenths of a second at least, since Dask's
+  own cost per task (some milliseconds, more on a loaded machine) is not small beside a
+  point without a DP solve (some tens of milliseconds), and at least a few tasks per
+  worker. Every task is a pure function of its inputs, so the scheduler recomputes what a
+  lost worker held or ran.
 """
 
+import hashlib
+import math
 import os
 import tempfile
 import zipfile
@@ -20,10 +26,14 @@ from pathlib import Path
 
 from distributed import Client, LocalCluster, WorkerPlugin, as_completed, get_worker
 
-from .simulate import LoadedFmu
+from .simulate import FmuError, LoadedFmu
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 PLUGIN_PREFIX = "phhs-sweep-fmu-"
+# A task runs points of about this many 1 s stages in all (some 0.4 s without DP solves)...
+STAGES_PER_TASK = 20_000
+# ...and the sweep has at least this many tasks per worker, to balance the load.
+TASKS_PER_WORKER = 4
 
 
 def plugin_name(fmu_sha256):
@@ -65,9 +75,37 @@ def route_task(route):
     return route
 
 
-def point_task(fmu_sha256, point, route):
-    """One point's row, on the worker's loaded FMU."""
-    return get_worker().plugins[plugin_name(fmu_sha256)].fmu.run(point, route)
+def points_task(fmu_sha256, points, route):
+    """The rows of points on one route, on the worker's loaded FMU, and the points the FMU
+    failed on: (rows, [(key, message)])."""
+    fmu = get_worker().plugins[plugin_name(fmu_sha256)].fmu
+    rows, failures = [], []
+    for point in points:
+        try:
+            rows.append(fmu.run(point, route))
+        except FmuError as err:
+            failures.append((point.key, str(err)))
+    return rows, failures
+
+
+def chunks(plan, points, workers, points_per_task=None):
+    """The points in tasks: per route, `points_per_task` points each, or by default as many
+    as make STAGES_PER_TASK stages, fewer if the sweep would have less than
+    TASKS_PER_WORKER tasks per worker."""
+    by_route = {}
+    for point in points:
+        by_route.setdefault(point.route_id, []).append(point)
+    balanced = math.ceil(len(points) / (TASKS_PER_WORKER * max(1, workers)))
+    tasks = []
+    for route_id, route_points in by_route.items():
+        size = points_per_task or max(1, min(STAGES_PER_TASK // plan.routes[route_id].stages, balanced))
+        tasks.extend(route_points[start : start + size] for start in range(0, len(route_points), size))
+    return tasks
+
+
+def task_key(points):
+    digest = hashlib.sha256("".join(point.key for point in points).encode()).hexdigest()
+    return f"phhs-points-{digest[:32]}"
 
 
 def package_zip(directory):
@@ -104,33 +142,42 @@ def client_for(scheduler=None, workers=None, dashboard_address="127.0.0.1:8787",
         yield client
 
 
-def run(client, plan, points, on_row, on_error):
+def run(client, plan, points, on_row, on_error, points_per_task=None):
     """Runs `points` on the cluster; calls on_row(row) as each completes and
-    on_error(point, message) for a point whose task failed. An interruption cancels what
-    is left."""
+    on_error(point, message) for a point that failed. An interruption cancels what is
+    left."""
     description = plan.description
     client.register_plugin(FmuPlugin(description.path, description.sha256))
-    needed = {point.route_id for point in points}
+    workers = len(client.scheduler_info(n_workers=-1)["workers"])
+    tasks = chunks(plan, points, workers, points_per_task)
     route_futures = {
         route_id: client.submit(route_task, route, key=f"phhs-route-{route_id}", pure=False)
         for route_id, route in plan.routes.items()
-        if route_id in needed
+        if any(task[0].route_id == route_id for task in tasks)
     }
     futures = client.map(
-        point_task,
-        [description.sha256] * len(points),
-        points,
-        [route_futures[point.route_id] for point in points],
-        key=[f"phhs-point-{point.key}" for point in points],
+        points_task,
+        [description.sha256] * len(tasks),
+        tasks,
+        [route_futures[task[0].route_id] for task in tasks],
+        key=[task_key(task) for task in tasks],
         pure=False,
     )
-    by_key = {future.key: point for future, point in zip(futures, points)}
+    by_key = {future.key: task for future, task in zip(futures, tasks)}
     try:
         for future in as_completed(futures):
+            task = by_key[future.key]
             if future.status == "error":
-                on_error(by_key[future.key], f"{type(future.exception()).__name__}: {future.exception()}")
+                message = f"{type(future.exception()).__name__}: {future.exception()}"
+                for point in task:
+                    on_error(point, message)
             else:
-                on_row(future.result())
+                rows, failures = future.result()
+                points_by_key = {point.key: point for point in task}
+                for row in rows:
+                    on_row(row)
+                for key, message in failures:
+                    on_error(points_by_key[key], message)
             future.release()
     except BaseException:
         client.cancel(futures)

@@ -14,6 +14,19 @@ from .simulate import FmuError, LoadedFmu
 EXIT_FAILED = 1
 EXIT_BAD_SPEC = 2
 EXIT_INTERRUPTED = 130
+SHOWN_FAILURES = 20
+
+
+@dataclass
+class Options:
+    scheduler: str | None = None  # a Dask scheduler's address; None: a LocalCluster
+    workers: int | None = None  # LocalCluster processes (default: the cores); with a scheduler, wait for them
+    serial: bool = False  # in this process, without Dask
+    dashboard_address: str = "127.0.0.1:8787"  # the LocalCluster's dashboard
+    progress: bool = True
+    report: bool = True
+    flush_s: float = 2.0  # rows done are written at least this often
+    points_per_task: int | None = None  # default: cluster.chunks decides
 
 
 @dataclass
@@ -30,7 +43,7 @@ class Writer:
     """Rows into the store in batches: at most `flush_s` seconds or `flush_rows` rows of
     work are held in memory."""
 
-    def __init__(self, store, bar, outcome, flush_s=2.0, flush_rows=1000, after_row=None):
+    def __init__(self, store, bar, outcome, flush_s, after_row=None, flush_rows=1000):
         self.store, self.bar, self.outcome = store, bar, outcome
         self.flush_s, self.flush_rows = flush_s, flush_rows
         self.after_row = after_row
@@ -70,87 +83,74 @@ def _interrupt_on_sigterm():
         signal.signal(signal.SIGTERM, handler)
 
 
-def sweep(
-    spec_path,
-    out_dir,
-    scheduler=None,
-    workers=None,
-    default_fmu=None,
-    serial=False,
-    dashboard_address="127.0.0.1:8787",
-    progress=True,
-    report=True,
-    log=print,
-    after_row=None,
-    flush_s=2.0,
-):
-    """Runs a sweep; returns its Outcome. SpecError before anything runs if the spec is
-    bad; StoreBusy if another sweep writes into `out_dir`."""
+def sweep(spec_path, out_dir, default_fmu=None, log=print, after_row=None, **options):
+    """Runs a sweep (`options`: the fields of Options); returns its Outcome. SpecError
+    before anything runs if the spec is bad; StoreBusy if another sweep writes into
+    `out_dir`. `after_row(row)` is called after each row (for tests)."""
+    options = Options(**options)
     started = time.monotonic()
     spec = spec_module.load(spec_path, default_fmu)
-    outcome = Outcome()
-    fmu = None
     try:
-        try:
-            fmu = LoadedFmu(spec.fmu)
-        except (OSError, ValueError) as err:
-            raise spec_module.SpecError(spec.path, [f"fmu: {err}"]) from None
-        plan = plan_module.make(spec, fmu, progress=progress)
-        description = plan.description
-        outcome.points = len(plan.points)
-        with store_module.ResultStore(out_dir, store_module.schema(description, parameter_names(plan))) as store:
+        fmu = LoadedFmu(spec.fmu)
+    except (OSError, ValueError) as err:
+        raise spec_module.SpecError(spec.path, [f"fmu: {err}"]) from None
+    try:
+        plan = plan_module.make(spec, fmu, progress=options.progress)
+        outcome = Outcome(points=len(plan.points))
+        columns = store_module.schema(plan.description, parameter_names(plan))
+        with store_module.ResultStore(out_dir, columns) as store:
             pending = [point for point in plan.points if point.key not in store.keys]
             outcome.skipped = outcome.points - len(pending)
             log(
                 f"sweep: {len(plan.designs)} designs x {len(plan.routes)} routes x {len(spec.modes)} modes = "
                 f"{outcome.points} points; {outcome.skipped} already in {store.directory}, {len(pending)} to run "
-                f"(FMU {description.path.name}, sha256 {description.sha256[:12]})"
+                f"(FMU {plan.description.path.name}, sha256 {plan.description.sha256[:12]})"
             )
             if pending:
-                bar = tqdm(
-                    total=outcome.points,
-                    initial=outcome.skipped,
-                    unit="point",
-                    desc="sweep",
-                    disable=not progress,
-                    smoothing=0.05,
-                    file=sys.stderr,
-                )
-                writer = Writer(store, bar, outcome, flush_s=flush_s, after_row=after_row)
-                _execute(plan, pending, writer, fmu, scheduler, workers, serial, dashboard_address, log=bar.write if progress else log)
-            if report and not outcome.interrupted:
-                table = store.read({point.key for point in plan.points})
-                path = report_module.write(out_dir, plan, table)
+                _run(plan, pending, fmu, store, outcome, options, log, after_row)
+            if options.report and not outcome.interrupted:
+                path = report_module.write(out_dir, plan, store.read({point.key for point in plan.points}))
                 log(f"sweep: report {path}")
     finally:
-        if fmu is not None:
-            fmu.close()
+        fmu.close()
     outcome.elapsed_s = time.monotonic() - started
     return outcome
 
 
-def _execute(plan, pending, writer, fmu, scheduler, workers, serial, dashboard_address, log):
-    """Runs the pending points (serially here, or on Dask) into the writer."""
+def _run(plan, pending, fmu, store, outcome, options, log, after_row):
+    """Runs the pending points, serially here or on Dask; the rows done are written
+    however it ends."""
     _interrupt_on_sigterm()
-    outcome, store = writer.outcome, writer.store
+    bar = tqdm(
+        total=outcome.points,
+        initial=outcome.skipped,
+        unit="point",
+        desc="sweep",
+        disable=not options.progress,
+        smoothing=0.05,
+        file=sys.stderr,
+    )
+    if options.progress:
+        log = bar.write
+    writer = Writer(store, bar, outcome, options.flush_s, after_row)
     try:
-        if serial:
+        if options.serial:
             for point in pending:
                 try:
                     writer.row(fmu.run(point, plan.route(point)))
                 except FmuError as err:
                     writer.error(point, str(err))
         else:
-            with cluster.client_for(scheduler, workers, dashboard_address, log=log) as client:
-                cluster.run(client, plan, pending, writer.row, writer.error)
+            with cluster.client_for(options.scheduler, options.workers, options.dashboard_address, log) as client:
+                cluster.run(client, plan, pending, writer.row, writer.error, options.points_per_task)
     except KeyboardInterrupt:
         outcome.interrupted = True
     finally:
         writer.flush()
-        writer.bar.close()
+        bar.close()
     if outcome.interrupted:
         log(f"sweep: interrupted; {len(store.keys)} rows in {store.directory}: rerun the same command to resume")
-    for point, message in outcome.failures[:20]:
-        log(f"sweep: point {point.key[:12]} ({point.mode}, {plan.route(point).label}, {point.parameters}) failed: {message}")
+    for point, message in outcome.failures[:SHOWN_FAILURES]:
+        log(f"sweep: point {point.key[:12]} ({point.mode}, {point.parameters}) failed: {message}")
     if outcome.failures:
         log(f"sweep: {len(outcome.failures)} points failed; they are not written, a rerun tries them again")

@@ -209,6 +209,7 @@ class LoadedFmu:
     def run(self, point, route):
         """The result row of one point."""
         start = time.perf_counter()
+        cpu_start = time.thread_time()
         speed, torque = routes.stage_inputs(route, self.description, point.parameters)
         outputs = self.description.recorded_outputs
         cumulative = np.empty((len(speed), len(outputs)))
@@ -247,6 +248,7 @@ class LoadedFmu:
             "dp_solve_s": dp_solve_s,
             "simulation_s": simulation_s,
             "wall_s": time.perf_counter() - start,
+            "cpu_s": time.thread_time() - cpu_start,
             "warning": warnings[0] if warnings else None,
         }
         return row

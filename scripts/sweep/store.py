@@ -34,6 +34,7 @@ RESULT_COLUMNS = {
     "dp_solve_s": pa.float64(),
     "simulation_s": pa.float64(),
     "wall_s": pa.float64(),
+    "cpu_s": pa.float64(),
     "warning": pa.string(),
 }
 

@@ -31,7 +31,7 @@ from distributed import Client  # noqa: E402
 from sweep import plan, run, simulate, spec  # noqa: E402
 
 TIMEOUT_S = 180
-TIMING_COLUMNS = ("dp_solve_s", "simulation_s", "wall_s")
+TIMING_COLUMNS = ("dp_solve_s", "simulation_s", "wall_s", "cpu_s")
 DASK = pathlib.Path(sys.executable).parent / "dask"
 
 SMALL_SPEC = """
