@@ -48,11 +48,10 @@ fn parse(args: &[String]) -> Result<Options, String> {
             "--scheduler" => scheduler = Some(value("an address")?),
             "--workers" => {
                 let text = value("a number")?;
-                let count = text
-                    .parse::<u32>()
-                    .ok()
-                    .filter(|&n| n > 0)
-                    .ok_or_else(|| format!("sweep: --workers needs a number >= 1, got `{text}`"))?;
+                let count =
+                    text.parse::<u32>().ok().filter(|&n| n > 0).ok_or_else(|| {
+                        format!("sweep: --workers needs a number >= 1, got `{text}`")
+                    })?;
                 workers = Some(count);
             }
             "--" => break,

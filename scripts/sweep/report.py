@@ -79,16 +79,12 @@ class Axis:
     def __init__(self, rows, name):
         self.name = name
         parameter = rows.description.parameters.get(name)
-        raw = rows.values(name)
         self.numeric = parameter is not None and parameter.type in ("Real", "Integer")
+        self.unit = _in_display_unit(rows, name, 0.0)[1]
         if self.numeric:
-            scale = parameter.displayed(1.0)[0] - parameter.displayed(0.0)[0]
-            offset = parameter.displayed(0.0)[0]
-            values = np.array([np.nan if v is None else float(v) * scale + offset for v in raw])
-            self.unit = parameter.displayed(0.0)[1]
+            values = np.array([np.nan if v is None else _in_display_unit(rows, name, float(v))[0] for v in rows.values(name)])
         else:
-            values = np.array([str(v) for v in raw], dtype=object)
-            self.unit = ""
+            values = np.array([str(v) for v in rows.values(name)], dtype=object)
         distinct = sorted(set(values.tolist()))
         if not self.numeric or len(distinct) <= MAX_CELLS:
             self.labels = [f"{v:.4g}" if self.numeric else str(v) for v in distinct]
@@ -101,7 +97,7 @@ class Axis:
 
     @property
     def title(self):
-        return f"{self.name} [{self.unit}]" if self.unit else self.name
+        return _title(self.name, self.unit)
 
 
 def _aggregate(x, y, mask, values, reduce):
@@ -197,10 +193,7 @@ def pareto_front(volume, saving):
 def pareto(rows, y, out_dir):
     route_labels = list(dict.fromkeys(route.label for route in rows.plan.routes.values()))
     fig, axes = plt.subplots(1, len(route_labels), figsize=(5.0 * len(route_labels), 3.8), squeeze=False)
-    volume_all = np.array([np.nan if v is None else float(v) for v in rows.values(y.name)])
-    parameter = rows.description.parameters.get(y.name)
-    if parameter is not None and parameter.type in ("Real", "Integer"):
-        volume_all = np.array([parameter.displayed(v)[0] for v in volume_all])
+    volume_all = np.array([np.nan if v is None else _in_display_unit(rows, y.name, float(v))[0] for v in rows.values(y.name)])
     saving_all = rows.numbers("battery_saving") * 100.0
     fronts = {}
     for ax, route in zip(axes[0], route_labels):
@@ -247,64 +240,89 @@ def best_designs(rows):
     return best
 
 
+def _in_display_unit(rows, name, value):
+    """(value, unit) of a parameter's value in the XML's display unit (L/rev, L, MPa)."""
+    parameter = rows.description.parameters.get(name)
+    if parameter is None or parameter.type not in ("Real", "Integer") or value is None:
+        return value, ""
+    return parameter.displayed(value)
+
+
+def _title(name, unit):
+    return f"{name} [{unit}]" if unit else name
+
+
+def _design_table(rows, lines, first):
+    """A table of chosen rows: (route, label, row index) -> swept parameters in display
+    units, reused energy, battery saving."""
+    names = rows.swept
+    headers = ["route", first, *(_title(n, _in_display_unit(rows, n, 0.0)[1]) for n in names), "reused kJ", "battery saving %"]
+    reused, saving = rows.numbers("energy.reused"), rows.numbers("battery_saving")
+    body = [
+        [_route_title(route), label, *(_in_display_unit(rows, n, rows.values(n)[i])[0] for n in names), reused[i] / 1e3, saving[i] * 100]
+        for route, label, i in lines
+    ]
+    return _table(headers, body)
+
+
+def _summary(rows, plan):
+    constants = ", ".join(
+        f"{name} = {_cell(shown)} {unit}".rstrip()
+        for name, (shown, unit) in ((n, _in_display_unit(rows, n, v)) for n, v in plan.spec.constants.items())
+    )
+    wall, dp = rows.numbers("wall_s"), rows.numbers("dp_solve_s")
+    alone = {
+        _route_title(route.label): rows.numbers("ev_alone_battery_J")[rows.select(route=route.label)]
+        for route in plan.routes.values()
+    }
+    ev = ", ".join(f"{route} {np.nanmean(values) / 3.6e6:.4f} kWh" for route, values in alone.items() if len(values))
+    return (
+        f"<p>{rows.count} of {len(plan.points)} points ({len(plan.designs)} designs x {len(plan.routes)} routes x "
+        f"{len(plan.spec.modes)} modes) from <code>{html.escape(str(plan.spec.path))}</code>, FMU "
+        f"<code>{html.escape(plan.description.path.name)}</code> (sha256 <code>{plan.description.sha256[:16]}</code>); "
+        f"the rows are in <code>results.parquet</code>.{f' Held in every design: {constants}.' if constants else ''}</p>"
+        f"<p>EV battery energy of the EV alone (no PHHS), the reference of the savings: {ev}.</p>"
+        f"<p>Per point: {np.mean(wall) * 1e3:.1f} ms wall time on average, of which fmi2ExitInitializationMode "
+        f"(where the DP is solved) {np.mean(dp) * 1e3:.2f} ms; {np.sum(wall):.1f} s of work in all.</p>"
+    )
+
+
 def write(out_dir, plan, table):
     """Writes DIR/report.html and its PNGs; returns the page's path."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     rows = Rows(plan, table)
-    x_name, y_name = plan.spec.axes
-    sections = [
-        f"<p>{rows.count} of {len(plan.points)} points ({len(plan.designs)} designs x {len(plan.routes)} routes x "
-        f"{len(plan.spec.modes)} modes) from <code>{html.escape(str(plan.spec.path))}</code>, FMU "
-        f"<code>{html.escape(plan.description.path.name)}</code> (sha256 <code>{plan.description.sha256[:16]}</code>). "
-        f"Rows: <code>results.parquet</code>.</p>"
-    ]
+    sections = [_summary(rows, plan) if rows.count else "<p>No rows yet.</p>"]
     if rows.count == 0:
-        sections.append("<p>No rows yet.</p>")
         return _page(out_dir, sections)
+    x_name, y_name = plan.spec.axes
     x, y = Axis(rows, x_name), Axis(rows, y_name)
-    wall = rows.numbers("wall_s")
-    dp = rows.numbers("dp_solve_s")
-    sections.append(
-        f"<p>Per point: wall time {np.mean(wall) * 1e3:.1f} ms on average (of which initialization, the DP solve, "
-        f"{np.mean(dp) * 1e3:.2f} ms), {np.sum(wall):.1f} s of work in all.</p>"
-    )
     others = [name for name in rows.swept if name not in (x_name, y_name)]
-    note = f" Other swept parameters ({', '.join(others)}): the best design of each cell." if others else ""
-    sections.append(f"<h2>Reused energy and battery saving over {html.escape(x.title)} x {html.escape(y.title)}</h2><p>{note}</p>")
     route_labels = list(dict.fromkeys(route.label for route in plan.routes.values()))
-    for route in route_labels:
-        sections.append(_image(heat_maps(rows, x, y, route, out_dir)))
-    gains = [dp_gain(rows, x, y, route, out_dir) for route in route_labels]
-    if any(gains):
+    sections.append(f"<h2>Reused energy and battery saving over {html.escape(x.title)} x {html.escape(y.title)}</h2>")
+    if others:
+        sections.append(f"<p>Other swept parameters ({html.escape(', '.join(others))}): the best design of each cell.</p>")
+    sections.extend(_image(heat_maps(rows, x, y, route, out_dir)) for route in route_labels)
+    gains = [name for name in (dp_gain(rows, x, y, route, out_dir) for route in route_labels) if name]
+    if gains:
         sections.append(
             "<h2>The DP's gain over the fixed rule</h2><p>Each design in a DP mode against the same design in "
             f"<code>fixed</code>.{' Mean over the other swept parameters.' if others else ''}</p>"
         )
-        sections.extend(_image(name) for name in gains if name)
+        sections.extend(_image(name) for name in gains)
     image, fronts = pareto(rows, y, out_dir)
-    sections.append(f"<h2>Pareto front: battery saving against {html.escape(y.name)}</h2>")
+    sections.append(f"<h2>Pareto front: battery saving against {html.escape(y.title)}</h2>")
     sections.append(_image(image))
-    shown = [name for name in plan.designs[0]] if plan.designs else []
-    saving = rows.numbers("battery_saving")
-    reused = rows.numbers("energy.reused")
-    headers = ["route", "mode", *shown, "reused kJ", "battery saving %"]
-    front_lines = []
-    for route, front in fronts.items():
-        for i in front:
-            front_lines.append([_route_title(route), rows.values("mode")[i], *(rows.values(n)[i] for n in shown), reused[i] / 1e3, saving[i] * 100])
-    sections.append(_table(headers, front_lines))
+    sections.append("<p>The designs on the front, by route (no design saves more with a smaller value):</p>")
+    front_lines = [(route, rows.values("mode")[i], i) for route, front in fronts.items() for i in front]
+    sections.append(_design_table(rows, front_lines, "mode"))
     sections.append("<h2>Best design per route</h2><p>Highest EV battery saving, over all modes and per mode.</p>")
-    best_lines = []
-    for route, mode, i in best_designs(rows):
-        best_lines.append([_route_title(route), mode, *(rows.values(n)[i] for n in shown), reused[i] / 1e3, saving[i] * 100])
-    best_headers = ["route", "among", *shown, "reused kJ", "battery saving %"]
-    sections.append(_table(best_headers, best_lines))
+    sections.append(_design_table(rows, best_designs(rows), "among"))
     warned = [w for w in rows.values("warning") if w]
     if warned:
         sections.append(
-            f"<h2>FMU warnings</h2><p>{len(warned)} rows ran with a warning from the FMU, such as: "
-            f"<code>{html.escape(warned[0])}</code></p>"
+            f"<h2>FMU warnings</h2><p>{len(warned)} of {rows.count} rows ran with a warning from the FMU "
+            f"(column <code>warning</code>), such as: <code>{html.escape(warned[0])}</code></p>"
         )
     return _page(out_dir, sections)
 
