@@ -328,3 +328,16 @@ def test_the_store_writes_a_key_once_and_one_sweep_at_a_time(loaded, tmp_path):
         ("key2", 3002.0),
     ]
     assert pq.read_table(tmp_path / "results.parquet").num_rows == 3
+
+
+def test_check_runs_nothing_and_report_only_reads_the_rows(tmp_path, fmu_path, nothing_runs, capsys):
+    path = write_spec(
+        tmp_path,
+        'routes = ["jp1015"]\nmodes = ["fixed"]\n[grid]\n"pump.maxDisplacement" = [4e-5, 5e-5]\n',
+    )
+    out = tmp_path / "out"
+    assert cli.main(["--spec", str(path), "--out", str(out), "--fmu", fmu_path, "--check", "--quiet"]) == 0
+    assert "ok: 2 designs x 1 routes x 1 modes = 2 points" in capsys.readouterr().out
+    assert not out.exists()
+    assert cli.main(["--spec", str(path), "--out", str(out), "--fmu", fmu_path, "--report-only", "--quiet"]) == 0
+    assert "No rows yet." in (out / "report.html").read_text()
