@@ -124,6 +124,8 @@ def load(path, default_fmu):
         lhs = _latin_hypercube(lhs, faults)
     report = tables["report"] or {}
     axes = (report.get("x", DEFAULT_AXES[0]), report.get("y", DEFAULT_AXES[1]))
+    faults += [f"report: unknown key `{key}` (it has x, y)" for key in report if key not in ("x", "y")]
+    faults += [f"report: an axis must be a parameter's name, got {axis!r}" for axis in axes if not isinstance(axis, str)]
     if faults:
         raise SpecError(path, faults)
     return Spec(
@@ -197,6 +199,9 @@ def designs(spec, description):
     for name in spec.swept():
         if name in spec.constants:
             faults.append(f"{name} is both in [parameters] and in the design space")
+    for axis, name in zip("xy", spec.axes):
+        if name not in description.parameters:
+            faults.append(f"report: {axis} = {name!r} is not a parameter of the FMU")
     if spec.grid is not None:
         axes = _grid_axes(spec.grid, description, faults)
         if faults:

@@ -86,6 +86,7 @@ BAD_SPECS = {
         r"pump.efficiency = 1.1: above its maximum",
     ),
     "unknown mode": ("", r"unknown mode 'dpFoo': control.mode has fixed, dpSchedule, dpPolicy"),
+    "unknown report axis": ('[report]\ny = "accumulator.volume"\n', r"report: y = 'accumulator.volume' is not a parameter"),
     "unreadable route": ("", r"route 'missing.csv': cannot read .*missing.csv"),
     "malformed route": ("", r"bad.csv: line 3: speed_mps is not a number: 'abc'"),
     "not a route": ("", r"route 'highway': neither a baked cycle of the FMU \(control.cycle: udds, jp1015\) nor a CSV"),
