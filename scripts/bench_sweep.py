@@ -26,6 +26,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "scripts"))
 
 import numpy as np  # noqa: E402
+import psutil  # noqa: E402
 
 from sweep import cluster, plan, simulate, spec  # noqa: E402
 
@@ -51,23 +52,31 @@ def arguments():
     return p.parse_args()
 
 
+def cpu_s(pids):
+    """User + system CPU time of these processes so far."""
+    return sum(sum(psutil.Process(pid).cpu_times()[:2]) for pid in pids)
+
+
 def run_serial(fmu, checked):
     rows = []
+    cpu = cpu_s([os.getpid()])
     start = time.perf_counter()
     for point in checked.points:
         rows.append(fmu.run(point, checked.route(point)))
-    return time.perf_counter() - start, rows
+    return time.perf_counter() - start, cpu_s([os.getpid()]) - cpu, rows
 
 
-def run_cluster(client, checked, points_per_task):
+def run_cluster(client, checked, points_per_task, pids):
+    """Wall time, CPU time of this process (client and scheduler) and the workers, rows."""
     rows = []
 
     def failed(point, message):
         raise RuntimeError(f"{point}: {message}")
 
+    cpu = cpu_s(pids)
     start = time.perf_counter()
     cluster.run(client, checked, checked.points, rows.append, failed, points_per_task)
-    return time.perf_counter() - start, rows
+    return time.perf_counter() - start, cpu_s(pids) - cpu, rows
 
 
 def costs(rows):
@@ -89,39 +98,50 @@ def main():
         with cluster.client_for(workers=args.workers, dashboard_address="127.0.0.1:0", log=lambda _: None) as client:
             client.wait_for_workers(args.workers)
             startup_s = time.perf_counter() - start
+            pids = [os.getpid(), *client.run(os.getpid).values()]
             tasks = cluster.chunks(checked, checked.points, args.workers, args.points_per_task)
             print(f"{len(tasks)} Dask tasks of {min(map(len, tasks))} to {max(map(len, tasks))} points")
             serial, distributed = [], []
             for round_number in range(1, args.repeat + 1):
                 serial.append(run_serial(fmu, checked))
-                distributed.append(run_cluster(client, checked, args.points_per_task))
+                distributed.append(run_cluster(client, checked, args.points_per_task, pids))
                 print(
                     f"round {round_number}: serial {points / serial[-1][0]:6.1f} points/s, "
                     f"LocalCluster({args.workers}) {points / distributed[-1][0]:6.1f} points/s"
                 )
         fmu.close()
-    serial_s, serial_rows = min(serial, key=lambda run: run[0])
-    cluster_s, cluster_rows = min(distributed, key=lambda run: run[0])
+    serial_s, serial_cpu_s, serial_rows = min(serial, key=lambda run: run[0])
+    cluster_s, cluster_cpu_s, cluster_rows = min(distributed, key=lambda run: run[0])
     serial_rate, cluster_rate = points / serial_s, points / cluster_s
     print(f"\nLocalCluster start-up ({args.workers} workers): {startup_s:.2f} s (not in the rates)")
     print(f"serial:                  {serial_rate:7.1f} points/s ({serial_s:.2f} s)")
     print(f"LocalCluster({args.workers} workers): {cluster_rate:7.1f} points/s ({cluster_s:.2f} s)")
     print(f"ratio:                   {cluster_rate / serial_rate:7.2f} x (aim: >= 1.7 on 2 cores)")
+    # On a loaded machine the wall times say how much of the cores the runs got; the CPU
+    # times say what the work costs, load or not.
+    cpu_ratio = min(args.workers, os.cpu_count()) * serial_cpu_s / cluster_cpu_s
+    print(
+        f"CPU per point:           serial {serial_cpu_s / points * 1e3:.2f} ms, LocalCluster {cluster_cpu_s / points * 1e3:.2f} ms "
+        f"(workers, scheduler and client): with {min(args.workers, os.cpu_count())} cores to itself the cluster would run "
+        f"{cpu_ratio:.2f} x the serial rate"
+    )
+    print(f"load average (1 min) at the end: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
 
-    dp, simulation, wall, cpu = costs(serial_rows)
-    c_dp, c_simulation, c_wall, c_cpu = costs(cluster_rows)
-    in_task = np.mean(c_wall)
-    per_point_on_worker = cluster_s * args.workers / points
+    print_costs(serial_rows, cluster_rows, cluster_s * args.workers / points)
+    print_extrapolation(args, serial_rows, cluster_s * args.workers / points, cluster_cpu_s / points, tasks)
+
+
+def print_costs(serial_rows, cluster_rows, per_point_on_worker):
+    dp, simulation, wall, task_cpu = costs(serial_rows)
+    c_dp, c_simulation, c_wall, c_task_cpu = costs(cluster_rows)
     print("\none point, mean (serial | on a worker):")
     print(f"  DP solve (fmi2ExitInitializationMode) {np.mean(dp) * 1e3:7.2f} | {np.mean(c_dp) * 1e3:7.2f} ms")
     print(f"  co-simulation (1 s steps)             {np.mean(simulation) * 1e3:7.2f} | {np.mean(c_simulation) * 1e3:7.2f} ms")
+    rest, c_rest = wall - dp - simulation, c_wall - c_dp - c_simulation
+    print(f"  rest of the task (reset, parameters)  {np.mean(rest) * 1e3:7.2f} | {np.mean(c_rest) * 1e3:7.2f} ms")
+    print(f"  Dask around the task                            {(per_point_on_worker - np.mean(c_wall)) * 1e3:7.2f} ms")
     print(
-        f"  rest of the task (reset, parameters, stage inputs, battery) "
-        f"{np.mean(wall - dp - simulation) * 1e3:5.2f} | {np.mean(c_wall - c_dp - c_simulation) * 1e3:5.2f} ms"
-    )
-    print(f"  Dask around the task (worker time per point - task)    {(per_point_on_worker - in_task) * 1e3:7.2f} ms")
-    print(
-        f"  CPU time of the task                  {np.mean(cpu) * 1e3:7.2f} | {np.mean(c_cpu) * 1e3:7.2f} ms "
+        f"  CPU time of the task                  {np.mean(task_cpu) * 1e3:7.2f} | {np.mean(c_task_cpu) * 1e3:7.2f} ms "
         "(the same work: a wall time above it is time the task waited for a core)"
     )
     by_mode = {}
@@ -129,19 +149,24 @@ def main():
         by_mode.setdefault(row["mode"], []).append(row["dp_solve_s"])
     print("  DP solve by mode: " + ", ".join(f"{mode} {np.mean(times) * 1e3:.2f} ms" for mode, times in by_mode.items()))
 
-    schedule_share = sum(row["mode"] == "dpSchedule" for row in serial_rows) / points
-    projected = per_point_on_worker + schedule_share * max(0.0, args.dp_solve_s - np.mean(c_dp))
-    print(f"\n{POINTS_AT_SCALE} points, assuming perfect scaling of the measured cost per point on a worker:")
-    print(f"  {'workers':>8} {'as measured':>14} {f'DP solve {args.dp_solve_s:g} s in dpSchedule':>30}")
+
+def print_extrapolation(args, serial_rows, per_point_on_worker, cpu_per_point, tasks):
+    """10^5 points on N workers: as measured here (wall time per point on a worker, load
+    included), with a core per worker (the cluster's CPU time per point), and the latter
+    with a DP solve of --dp-solve-s in every dpSchedule point."""
+    schedule_share = sum(row["mode"] == "dpSchedule" for row in serial_rows) / len(serial_rows)
+    measured_dp = np.mean([row["dp_solve_s"] for row in serial_rows if row["mode"] == "dpSchedule"] or [0.0])
+    with_solve = cpu_per_point + schedule_share * max(0.0, args.dp_solve_s - measured_dp)
+    print(f"\n{POINTS_AT_SCALE} points on N workers, assuming perfect scaling (minutes):")
+    print(f"  {'workers':>8} {'as measured':>12} {'a core each':>12} {f'+ DP solve {args.dp_solve_s:g} s':>18}")
     for workers in (2, 16, 64, 256):
-        now = POINTS_AT_SCALE * per_point_on_worker / workers
-        later = POINTS_AT_SCALE * projected / workers
-        print(f"  {workers:>8} {now / 60:11.1f} min {later / 60:27.1f} min")
+        times = [POINTS_AT_SCALE * cost / workers / 60 for cost in (per_point_on_worker, cpu_per_point, with_solve)]
+        print(f"  {workers:>8} {times[0]:12.1f} {times[1]:12.1f} {times[2]:18.1f}")
     per_task = np.mean([len(task) for task in tasks])
-    rate = 256 / per_point_on_worker
+    rate = 256 / cpu_per_point
     print(
-        f"  (at 256 workers, {rate:.0f} points/s in tasks of {per_task:.0f} points here: {rate / per_task:.0f} tasks/s "
-        "for the scheduler, well within what one Dask scheduler hands out)"
+        f"  (256 workers with a core each: {rate:.0f} points/s, in tasks of {per_task:.0f} points {rate / per_task:.0f} "
+        "tasks/s for the scheduler, well within what one Dask scheduler hands out)"
     )
 
 

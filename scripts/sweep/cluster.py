@@ -24,6 +24,7 @@ import zipfile
 from contextlib import contextmanager
 from pathlib import Path
 
+import dask
 from distributed import Client, LocalCluster, WorkerPlugin, as_completed, get_worker
 
 from .simulate import FmuError, LoadedFmu
@@ -34,6 +35,9 @@ PLUGIN_PREFIX = "phhs-sweep-fmu-"
 STAGES_PER_TASK = 20_000
 # ...and the sweep has at least this many tasks per worker, to balance the load.
 TASKS_PER_WORKER = 4
+# The local cluster's workers do without Dask's statistical profiler: it samples every
+# thread's stack every 10 ms, some 8 % of the CPU time of points without a DP solve.
+LOCAL_CLUSTER_CONFIG = {"distributed.worker.profile.enabled": False}
 
 
 def plugin_name(fmu_sha256):
@@ -122,7 +126,7 @@ def client_for(scheduler=None, workers=None, dashboard_address="127.0.0.1:8787",
     """A Dask client: of a new LocalCluster, or of the cluster at `scheduler`."""
     if scheduler is None:
         count = workers or os.cpu_count() or 1
-        with LocalCluster(
+        with dask.config.set(LOCAL_CLUSTER_CONFIG), LocalCluster(
             n_workers=count,
             threads_per_worker=1,
             processes=True,
