@@ -342,3 +342,21 @@ def test_check_runs_nothing_and_report_only_reads_the_rows(tmp_path, fmu_path, n
     assert not out.exists()
     assert cli.main(["--spec", str(path), "--out", str(out), "--fmu", fmu_path, "--report-only", "--quiet"]) == 0
     assert "No rows yet." in (out / "report.html").read_text()
+
+
+def test_file_routes_in_dp_schedule_once_the_fmu_reads_them(loaded, tmp_path):
+    """With control.cycleFile in the FMU, a file route runs in dpSchedule: the FMU reads
+    the file (a copy the runner writes on its own machine) and solves the DP at
+    initialization; UDDS as a file gives what the baked UDDS gives."""
+    description = loaded.description
+    if not description.has("control.cycleFile"):
+        pytest.skip("the FMU has no control.cycleFile: dpSchedule drives its baked cycles only")
+    baked = routes.load("udds", description, ".")
+    copy = tmp_path / "udds-copy.csv"
+    copy.write_text(baked.text)
+    as_file = routes.load(str(copy), description, tmp_path)
+    assert loaded.check({}, mode="dpSchedule", route=as_file) is None
+    from_file = loaded.run(simulate.Point("file", as_file.id, "dpSchedule", {}), as_file)
+    from_table = loaded.run(simulate.Point("baked", baked.id, "dpSchedule", {}), baked)
+    for column in ("energy.recovered", "energy.reused", "battery_J", "accumulator.pressure"):
+        assert from_file[column] == pytest.approx(from_table[column], rel=1e-9), column
