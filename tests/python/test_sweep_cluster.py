@@ -28,7 +28,7 @@ SCRIPTS = ROOT / "scripts"
 sys.path.insert(0, str(SCRIPTS))
 
 from distributed import Client  # noqa: E402
-from sweep import plan, run, simulate, spec  # noqa: E402
+from sweep import plan, run, spec  # noqa: E402
 
 TIMEOUT_S = 180
 TIMING_COLUMNS = ("dp_solve_s", "simulation_s", "wall_s", "cpu_s")
