@@ -3,10 +3,12 @@
 //! Builds `target/fmu/phhs.fmu` as `cargo xtask fmu` does (the FMU of a spec
 //! that names none), keeps the Python environment `target/venv` in step with
 //! `scripts/sweep/requirements.txt`, and runs the package `scripts/sweep`
-//! (`python -m sweep`), which does the rest: the spec's checks, the cluster,
-//! `DIR/results.parquet` and `DIR/report.html`. See README.md, "Design sweeps".
+//! (`python -m sweep`) in this process's place, which does the rest: the
+//! spec's checks, the cluster, `DIR/results.parquet` and `DIR/report.html`.
+//! See README.md, "Design sweeps".
 
 use std::ffi::OsString;
+use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -113,7 +115,10 @@ pub fn run(args: &[String]) -> Result<(), String> {
         display(&python),
         shell_words(command.get_args().map(|a| display(Path::new(a))))
     );
-    workspace::run_checked(&mut command, "python -m sweep")
+    // The sweep takes this process's place, so that Ctrl-C reaches it alone and it
+    // exits (130) once the rows done are written, with the shell waiting for it.
+    let err = command.exec();
+    Err(format!("cannot start {}: {err}", python.display()))
 }
 
 #[cfg(test)]

@@ -19,7 +19,9 @@
 import hashlib
 import math
 import os
+import signal
 import tempfile
+import threading
 import zipfile
 from contextlib import contextmanager
 from pathlib import Path
@@ -72,6 +74,17 @@ class FmuPlugin(WorkerPlugin):
     def teardown(self, worker):
         if self.fmu is not None:
             self.fmu.close()
+
+
+class IgnoreInterrupts(WorkerPlugin):
+    """A local worker leaves Ctrl-C to the sweep, which writes what is done and then
+    closes the cluster (the terminal sends SIGINT to every process of the sweep)."""
+
+    name = "phhs-sweep-ignore-interrupts"
+
+    def setup(self, worker):
+        if threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def route_task(route):
@@ -133,6 +146,7 @@ def client_for(scheduler=None, workers=None, dashboard_address="127.0.0.1:8787",
             host="127.0.0.1",
             dashboard_address=dashboard_address,
         ) as cluster, Client(cluster) as client:
+            client.register_plugin(IgnoreInterrupts())
             log(f"Dask LocalCluster of {count} worker processes; dashboard {client.dashboard_link}")
             yield client
         return
