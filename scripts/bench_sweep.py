@@ -166,7 +166,8 @@ def print_extrapolation(args, serial_rows, per_point_on_worker, cpu_per_point, t
     rate = 256 / cpu_per_point
     print(
         f"  (256 workers with a core each: {rate:.0f} points/s, in tasks of {per_task:.0f} points {rate / per_task:.0f} "
-        "tasks/s for the scheduler, well within what one Dask scheduler hands out)"
+        "tasks/s for the scheduler; Dask states about 1 ms of scheduler time per task, so points without a DP "
+        "solve want --points-per-task larger than the default on more workers than that)"
     )
 
 
