@@ -8,7 +8,7 @@
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use phhs::dp::{solve, Problem};
 use phhs::model::cycles::SpeedTrace;
-use phhs::model::tables::objective::Objective;
+use phhs::model::objective::Objective;
 use phhs::model::{Cycle, Params};
 
 fn udds(stage_s: f64, grid: usize) -> Problem {

@@ -6,7 +6,7 @@
 //! `cargo bench --bench table_decode`
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use phhs::model::tables::{baked_policy, baked_schedule};
+use phhs::model::control::{baked_policy, baked_schedule};
 use phhs::model::{ControlMode, Cycle, Model, Params};
 
 fn decode(c: &mut Criterion) {

@@ -6,9 +6,9 @@ use std::sync::OnceLock;
 use phhs::dp::bake::{self, policy_problems, train_policy, PREDICTIONS_FILE_NAME, TABLE_DIR};
 use phhs::dp::forward::{constant_option, dp_forward, fixed, paper_fixed_decision, policy_run};
 use phhs::dp::{solve, solve_reference, Problem, Solution};
+use phhs::model::control::policy::Policy;
 use phhs::model::cycles::SpeedTrace;
-use phhs::model::tables::objective::Objective;
-use phhs::model::tables::policy::Policy;
+use phhs::model::objective::Objective;
 use phhs::model::tables::{self, schedule_file_name, POLICY_FILE_NAME};
 use phhs::model::{ControlMode, Cycle, Inputs, Model, Notices, Params};
 

@@ -15,9 +15,9 @@ use phhs::dp::forward::{
     dp_forward, fixed, paper_fixed_decision, policy_run, run_with, StageStart,
 };
 use phhs::dp::{solve, Problem, Run, DEFAULT_GRID_POINTS};
+use phhs::model::control::baked_policy;
 use phhs::model::cycles::SpeedTrace;
-use phhs::model::tables::baked_policy;
-use phhs::model::tables::objective::ElectricVehicle;
+use phhs::model::objective::ElectricVehicle;
 use phhs::model::{ControlMode, Cycle, Decision, Params, State};
 
 use crate::dp_cli::{self, ev_alone_row, strategy_row, COMPARISON_HEADER};

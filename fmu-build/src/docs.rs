@@ -7,7 +7,7 @@
 use std::fmt::Write;
 
 use phhs::description::{self, LOG_CATEGORIES};
-use phhs::model::tables;
+use phhs::model::control;
 use phhs::model::{ControlMode, Drivetrain, Inputs, Mode, Params};
 use phhs::variables::{
     Access, BaseType, Causality, EnumType, Variable, CONTROL_MODE_TYPE, CYCLE_TYPE, VARIABLES,
@@ -279,7 +279,7 @@ fn log_categories_html() -> String {
 }
 
 fn dp_tables_note() -> String {
-    match tables::check_available(ControlMode::DpSchedule) {
+    match control::check_available(ControlMode::DpSchedule) {
         Ok(()) => "The DP tables for dpSchedule and dpPolicy are baked into this build; the GUID is a hash \
                    of the interface and of these tables."
             .to_string(),

@@ -17,7 +17,7 @@ use phhs::dp::bake::{self, TABLE_DIR};
 use phhs::dp::forward::{constant_option, dp_forward, fixed, paper_fixed_decision, policy_run};
 use phhs::dp::{solve, Problem, Run, StageRecord, Totals, DEFAULT_GRID_POINTS};
 use phhs::model::cycles::SpeedTrace;
-use phhs::model::tables::objective::Objective;
+use phhs::model::objective::Objective;
 use phhs::model::{Cycle, Params};
 use serde::Serialize;
 
@@ -396,7 +396,7 @@ pub fn check_tables() -> Result<(), String> {
 /// The header of the strategy comparison (the paper's Tables 3-4 in
 /// numbers); [`ev_alone_row`] and [`strategy_row`] are its rows. `eff` is
 /// `recovered / braking`, `reuse` is `reused / braking`, the battery energy
-/// is the EV's (`model::tables::objective`) and the saving is against the EV
+/// is the EV's (`model::objective`) and the saving is against the EV
 /// alone.
 pub const COMPARISON_HEADER: &str = "cycle    strategy              braking kJ  recovered kJ  eff %  reused kJ  reuse %  battery kWh  saving %\n";
 
@@ -433,7 +433,7 @@ pub fn strategy_row(cycle: &str, label: &str, t: &Totals) -> String {
 /// with the EV's battery energy.
 pub fn comparison() -> Result<String, String> {
     let params = Params::default();
-    let policy = &phhs::model::tables::baked_policy()?;
+    let policy = &phhs::model::control::baked_policy()?;
     let mut out = String::from(COMPARISON_HEADER);
     for cycle in Cycle::ALL {
         let trace = SpeedTrace::builtin(cycle);

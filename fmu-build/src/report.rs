@@ -11,7 +11,7 @@ use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use phhs::model::tables::objective::Objective;
+use phhs::model::objective::Objective;
 use phhs::model::Cycle;
 
 use crate::workspace::{self, display, shell_words};

@@ -26,7 +26,7 @@ use std::sync::OnceLock;
 
 use super::problem::Problem;
 use super::stage::{GridData, Scratch, StageLayout, StagePlan, StageSolver, BLOCK};
-use crate::model::tables::grid::VolumeGrid;
+use crate::model::control::grid::VolumeGrid;
 
 /// The result of the backward recursion.
 #[derive(Clone, Debug, PartialEq)]

@@ -11,12 +11,13 @@ use std::path::Path;
 use super::backward::{solve, Solution};
 use super::forward::{dp_forward, fixed, paper_fixed_decision, policy_run, schedule_run, Totals};
 use super::problem::{Problem, DEFAULT_GRID_POINTS};
+use crate::model::control::policy::Policy;
+use crate::model::control::schedule::Schedule;
+use crate::model::control::table_parameters;
 use crate::model::cycles::SpeedTrace;
+use crate::model::objective::Objective;
 use crate::model::tables::format::{CostBlock, PolicyTable, ScheduleTable, TableHeader, TableKind};
-use crate::model::tables::objective::Objective;
-use crate::model::tables::policy::Policy;
-use crate::model::tables::schedule::Schedule;
-use crate::model::tables::{schedule_file_name, table_parameters, POLICY_FILE_NAME};
+use crate::model::tables::{schedule_file_name, POLICY_FILE_NAME};
 use crate::model::{Cycle, Params};
 
 /// Where the baked tables live, relative to the workspace root.

@@ -6,8 +6,8 @@
 
 use super::backward::Solution;
 use super::problem::Problem;
-use crate::model::tables::policy::Policy;
-use crate::model::tables::schedule::{self, Schedule};
+use crate::model::control::policy::Policy;
+use crate::model::control::schedule::{self, Schedule};
 use crate::model::{Cycle, Decision, Energies, Inputs, Mode, State};
 
 /// One stage of a run.

@@ -1,10 +1,10 @@
 //! A DP problem: the stages of a drive cycle, the options, the objective
 //! and the state grid, all built from the FMU's own parameters and models.
 
+use crate::model::control::grid::VolumeGrid;
+use crate::model::control::lookahead::{options_for, paper_displacements, Judge};
 use crate::model::cycles::SpeedTrace;
-use crate::model::tables::grid::VolumeGrid;
-use crate::model::tables::lookahead::{options_for, paper_displacements, Judge};
-use crate::model::tables::objective::{ElectricVehicle, Objective};
+use crate::model::objective::{ElectricVehicle, Objective};
 use crate::model::vehicle::{RoadLoad, Stage};
 use crate::model::{Decision, Drivetrain, Params};
 

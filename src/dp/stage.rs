@@ -38,9 +38,9 @@
 use std::ops::Range;
 
 use super::problem::Problem;
+use crate::model::control::grid::VolumeGrid;
 use crate::model::drivetrain::{Course, ExactStep, StepEnd};
-use crate::model::tables::grid::VolumeGrid;
-use crate::model::tables::objective::Objective;
+use crate::model::objective::Objective;
 use crate::model::Inputs;
 
 /// One stage's inputs and rewards.

@@ -571,7 +571,8 @@ mod tests {
 
     #[test]
     fn an_unusable_dp_table_is_refused_at_exit_initialization() {
-        use crate::model::tables::{baked_schedule_bytes, ModelTables};
+        use crate::model::tables::baked_schedule_bytes;
+        use crate::model::ModelTables;
         use crate::model::{ControlMode, Cycle};
         let (mut inst, lines) = instance();
         let mode = crate::variables::value_reference("control.mode").unwrap();

@@ -19,7 +19,7 @@
 use std::f64::consts::TAU;
 
 use super::accumulator::Accumulator;
-use super::controller::ControlMemory;
+use super::memory::ControlMemory;
 use super::params::{Inputs, Params};
 
 mod exact;

@@ -1,18 +1,20 @@
 //! The PHHS model: pure Rust physics and controller, independent of FMI.
 
 pub mod accumulator;
-pub mod controller;
+pub mod control;
 pub mod cycles;
 pub mod drivetrain;
+pub mod memory;
+pub mod objective;
 pub mod params;
 pub mod tables;
 pub mod vehicle;
 
 pub use accumulator::Accumulator;
-pub use controller::{ControlMemory, Notices};
+pub use control::ModelTables;
 pub use drivetrain::{Decision, Drivetrain, Energies, Mode, OperatingPoint, State};
+pub use memory::{ControlMemory, Notices};
 pub use params::{ControlMode, Cycle, InputError, Inputs, ParamError, Params};
-pub use tables::ModelTables;
 
 /// Parameters, inputs and state of one PHHS, with the step function.
 ///
@@ -91,7 +93,7 @@ impl Model {
 
     /// The controller's decision at `time_s` for the current state and inputs.
     pub fn decision(&self, time_s: f64) -> Decision {
-        controller::decide(
+        control::decide(
             &self.drivetrain,
             &self.tables,
             time_s,
@@ -113,7 +115,7 @@ impl Model {
     /// [`Model::notice_message`]); each notice is raised once per run, the
     /// record of it is part of `state`.
     pub fn step(&mut self, time_s: f64, duration_s: f64) -> Notices {
-        controller::advance(
+        control::advance(
             &self.drivetrain,
             &self.tables,
             &mut self.state,
@@ -125,6 +127,6 @@ impl Model {
 
     /// The log message of one notice returned by [`Model::step`].
     pub fn notice_message(&self, notice: Notices) -> String {
-        tables::notice_message(notice, self.params(), &self.state.control, &self.tables)
+        control::notice_message(notice, self.params(), &self.state.control, &self.tables)
     }
 }

@@ -14,8 +14,8 @@
 //!
 //! Strings are a `u32` length and UTF-8 bytes. Decoding checks every length.
 
-use super::objective::{ElectricVehicle, Objective};
 use crate::model::drivetrain::Decision;
+use crate::model::objective::{ElectricVehicle, Objective};
 
 pub const MAGIC: &[u8; 8] = b"PHHSDPT\0";
 pub const VERSION: u32 = 1;

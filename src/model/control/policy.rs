@@ -8,13 +8,13 @@
 //! torque demand) plus that cost-to-go where it ends: the schedule's decision
 //! rule, with the model's own step function.
 
-use super::format::PolicyTable;
 use super::grid::VolumeGrid;
 use super::lookahead::Judge;
 use super::schedule::first_mismatch;
-use crate::model::controller::Notices;
 use crate::model::drivetrain::{Decision, Drivetrain, State};
+use crate::model::memory::Notices;
 use crate::model::params::{Inputs, Params};
+use crate::model::tables::format::PolicyTable;
 
 #[derive(Clone, Debug)]
 pub struct Policy {

@@ -1,60 +1,14 @@
-//! The DP results baked into the FMU: the closed-loop schedule of each baked
-//! cycle (`dpSchedule`) and the cycle-independent policy (`dpPolicy`).
-//!
-//! The tables are committed under `data/tables/` and embedded here; the
-//! optimiser (`crate::dp`, `cargo xtask dp --bake`) writes them, and a test
-//! fails when they are not exactly what it produces.
-
-pub mod format;
-pub mod grid;
-pub mod lookahead;
-pub mod objective;
-pub mod policy;
-pub mod schedule;
+//! The DP tables of one model's controller, decoded from the embedded
+//! bytes of [`crate::model::tables`] on first use and owned by the model.
 
 use std::fmt;
 use std::sync::OnceLock;
 
-use self::format::{PolicyTable, ScheduleTable};
-use self::policy::Policy;
-use self::schedule::Schedule;
-use super::controller::{ControlMemory, Notices};
-use super::drivetrain::{Decision, Drivetrain, State};
-use super::params::{ControlMode, Cycle, Inputs, Params};
-
-const UDDS_TABLE: &[u8] = include_bytes!("../../data/tables/udds.dptab");
-const JP1015_TABLE: &[u8] = include_bytes!("../../data/tables/jp1015.dptab");
-const POLICY_TABLE: &[u8] = include_bytes!("../../data/tables/policy.dptab");
-
-/// The file name of a cycle's baked schedule under `data/tables/`.
-pub fn schedule_file_name(cycle: Cycle) -> String {
-    format!("{}.dptab", cycle.name())
-}
-
-/// The file name of the baked policy under `data/tables/`.
-pub const POLICY_FILE_NAME: &str = "policy.dptab";
-
-/// The embedded bytes of a cycle's schedule.
-pub fn baked_schedule_bytes(cycle: Cycle) -> &'static [u8] {
-    match cycle {
-        Cycle::Udds => UDDS_TABLE,
-        Cycle::Jp1015 => JP1015_TABLE,
-    }
-}
-
-pub fn baked_policy_bytes() -> &'static [u8] {
-    POLICY_TABLE
-}
-
-/// Every baked table, in a fixed order, folded into the GUID. Borrowed
-/// from the library image: nothing is copied, so nothing outlives an unload.
-pub fn baked_tables() -> [&'static [u8]; 3] {
-    [
-        baked_schedule_bytes(Cycle::Udds),
-        baked_schedule_bytes(Cycle::Jp1015),
-        POLICY_TABLE,
-    ]
-}
+use super::policy::Policy;
+use super::schedule::Schedule;
+use crate::model::params::{ControlMode, Cycle, Params};
+use crate::model::tables::format::{PolicyTable, ScheduleTable};
+use crate::model::tables::{baked_policy_bytes, baked_schedule_bytes};
 
 /// The baked schedule of `cycle`, decoded from the embedded bytes (a fresh
 /// copy on every call, owned by the caller).
@@ -65,7 +19,7 @@ pub fn baked_schedule(cycle: Cycle) -> Result<Schedule, String> {
 /// The baked policy, decoded from the embedded bytes (a fresh copy on every
 /// call, owned by the caller).
 pub fn baked_policy() -> Result<Policy, String> {
-    decode_policy(POLICY_TABLE)
+    decode_policy(baked_policy_bytes())
 }
 
 /// `bytes` as the schedule of `cycle`, with the message a model gives when
@@ -232,29 +186,6 @@ impl fmt::Debug for ModelTables {
     }
 }
 
-/// The FMU parameters the tables depend on, by FMI name. The initial
-/// pressure is not among them: the tables cover every state.
-pub fn table_parameters(p: &Params) -> Vec<(&'static str, f64)> {
-    vec![
-        ("control.ratioLow", p.ratio_low),
-        ("control.ratioHigh", p.ratio_high),
-        ("control.minSpeed", p.min_speed_mps),
-        ("vehicle.mass", p.vehicle_mass_kg),
-        ("vehicle.tireRadius", p.tire_radius_m),
-        ("vehicle.transmissionRatio", p.transmission_ratio),
-        ("vehicle.finalDriveRatio", p.final_drive_ratio),
-        ("pump.maxDisplacement", p.max_displacement_m3_per_rev),
-        ("pump.ratedSpeed", p.rated_speed_rad_per_s),
-        ("pump.efficiency", p.pump_efficiency),
-        ("pump.leakage", p.leakage_m3_per_s_per_pa),
-        ("accumulator.prechargePressure", p.precharge_pressure_pa),
-        ("accumulator.prechargeVolume", p.precharge_volume_m3),
-        ("accumulator.minPressure", p.min_pressure_pa),
-        ("accumulator.maxPressure", p.max_pressure_pa),
-        ("accumulator.polytropicExponent", p.polytropic_exponent),
-    ]
-}
-
 /// Whether the tables `mode` needs are baked into this build and usable (for
 /// `dpSchedule`, those of every cycle). Decodes them and drops them again.
 pub fn check_available(mode: ControlMode) -> Result<(), String> {
@@ -268,110 +199,10 @@ pub fn check_available(mode: ControlMode) -> Result<(), String> {
     found.map_err(|e| format!("control.mode = {}: {e}", mode.name()))
 }
 
-pub fn schedule_decision(
-    tables: &ModelTables,
-    drivetrain: &Drivetrain,
-    time_s: f64,
-    state: &State,
-    inputs: &Inputs,
-) -> Decision {
-    match tables.schedule() {
-        Some(s) => schedule::decision_at(s, drivetrain, state, inputs, time_s),
-        None => Decision::CLUTCH_OPEN,
-    }
-}
-
-pub fn schedule_step(
-    tables: &ModelTables,
-    drivetrain: &Drivetrain,
-    state: &mut State,
-    inputs: &Inputs,
-    time_s: f64,
-    duration_s: f64,
-) -> Notices {
-    match tables.schedule() {
-        Some(s) => schedule::step(s, drivetrain, state, inputs, time_s, duration_s),
-        None => {
-            drivetrain.advance(state, inputs, &Decision::CLUTCH_OPEN, duration_s);
-            Notices::NONE
-        }
-    }
-}
-
-pub fn policy_decision(
-    tables: &ModelTables,
-    drivetrain: &Drivetrain,
-    state: &State,
-    inputs: &Inputs,
-) -> Decision {
-    match tables.policy() {
-        Some(p) => p.decision(drivetrain, state, inputs),
-        None => Decision::CLUTCH_OPEN,
-    }
-}
-
-pub fn policy_step(
-    tables: &ModelTables,
-    drivetrain: &Drivetrain,
-    state: &mut State,
-    inputs: &Inputs,
-    duration_s: f64,
-) -> Notices {
-    match tables.policy() {
-        Some(p) => policy::step(p, drivetrain, state, inputs, duration_s),
-        None => {
-            drivetrain.advance(state, inputs, &Decision::CLUTCH_OPEN, duration_s);
-            Notices::NONE
-        }
-    }
-}
-
-/// The log message of one raised notice.
-pub fn notice_message(
-    notice: Notices,
-    params: &Params,
-    memory: &ControlMemory,
-    tables: &ModelTables,
-) -> String {
-    let mode = params.control_mode.name();
-    let cycle = params.control_cycle.name();
-    if notice == Notices::DEPARTED_FROM_CYCLE {
-        format!(
-            "control.mode = {mode}: at t = {:.3} s the vehicle speed {:.3} m/s departs from the baked \
-             {cycle} cycle ({:.3} m/s); the schedule stays closed-loop in the accumulator state but \
-             is no longer the optimum for this run",
-            memory.departure_time_s, memory.departure_speed_mps, memory.departure_cycle_speed_mps
-        )
-    } else if notice == Notices::PARAMETERS_DIFFER {
-        let mismatch = match params.control_mode {
-            ControlMode::DpSchedule => tables.schedule().and_then(|s| s.parameter_mismatch(params)),
-            ControlMode::DpPolicy => tables.policy().and_then(|p| p.parameter_mismatch(params)),
-            _ => None,
-        };
-        match mismatch {
-            Some((name, value, baked)) => format!(
-                "control.mode = {mode}: parameter {name} = {value} differs from {baked}, the value \
-                 the DP tables were computed with; their decisions are no longer optimal"
-            ),
-            None => format!("control.mode = {mode}: parameters differ from the DP tables'"),
-        }
-    } else if notice == Notices::PAST_END_OF_CYCLE {
-        let end = tables
-            .schedule()
-            .map_or(0.0, |s| s.stage_count() as f64 * s.stage_s());
-        format!(
-            "control.mode = {mode}: the run goes on past the end of the baked {cycle} cycle \
-             ({end} s); the clutch stays open from there"
-        )
-    } else {
-        format!("control.mode = {mode}: notice {:#04x}", notice.bits())
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::Model;
+    use crate::model::{Decision, Inputs, Model};
 
     fn params(mode: ControlMode, cycle: Cycle) -> Params {
         Params {

@@ -1,9 +1,9 @@
-//! The supervisory controller: which displacement and coupler ratio to use
-//! for the current step (design card, section 3), and the notices it raises.
-
-use super::drivetrain::{Decision, Drivetrain, State};
-use super::params::{ControlMode, Inputs};
-use super::tables::{self, ModelTables};
+//! What the controller remembers between steps, and the notices it raises:
+//! plain data, part of the model's [`State`](super::State) and saved and
+//! restored with it.
+//!
+//! It sits below both the drivetrain, whose state holds it, and the
+//! controller, which writes it.
 
 /// Notices the controller raises once per run, as bit flags.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
@@ -66,59 +66,6 @@ pub struct ControlMemory {
     pub departure_time_s: f64,
     pub departure_speed_mps: f64,
     pub departure_cycle_speed_mps: f64,
-}
-
-/// The decision for a step starting at `time_s` from `state` (without
-/// latching anything: see [`advance`]). `tables` are the model's, for the
-/// DP modes.
-pub fn decide(
-    drivetrain: &Drivetrain,
-    tables: &ModelTables,
-    time_s: f64,
-    state: &State,
-    inputs: &Inputs,
-) -> Decision {
-    let params = &drivetrain.params;
-    match params.control_mode {
-        ControlMode::Fixed => Decision {
-            engage: true,
-            displacement_m3_per_rev: params.fixed_displacement_m3_per_rev,
-            ratio: params.fixed_ratio,
-        },
-        ControlMode::External => Decision {
-            engage: inputs.displacement_command_m3_per_rev > 0.0,
-            displacement_m3_per_rev: inputs.displacement_command_m3_per_rev,
-            ratio: inputs.ratio_command,
-        },
-        ControlMode::DpSchedule => {
-            tables::schedule_decision(tables, drivetrain, time_s, state, inputs)
-        }
-        ControlMode::DpPolicy => tables::policy_decision(tables, drivetrain, state, inputs),
-    }
-}
-
-/// Advances `state` from `time_s` by `duration_s` under the controller;
-/// returns the notices raised for the first time in this step.
-pub fn advance(
-    drivetrain: &Drivetrain,
-    tables: &ModelTables,
-    state: &mut State,
-    inputs: &Inputs,
-    time_s: f64,
-    duration_s: f64,
-) -> Notices {
-    let params = &drivetrain.params;
-    match params.control_mode {
-        ControlMode::DpSchedule => {
-            tables::schedule_step(tables, drivetrain, state, inputs, time_s, duration_s)
-        }
-        ControlMode::DpPolicy => tables::policy_step(tables, drivetrain, state, inputs, duration_s),
-        ControlMode::Fixed | ControlMode::External => {
-            let decision = decide(drivetrain, tables, time_s, state, inputs);
-            drivetrain.advance(state, inputs, &decision, duration_s);
-            Notices::NONE
-        }
-    }
 }
 
 #[cfg(test)]

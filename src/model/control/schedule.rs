@@ -9,13 +9,13 @@
 //! does not depend on how the master splits time. This is the optimiser's
 //! forward pass; driven by the cycle's inputs, the FMU reproduces it.
 
-use super::format::{CostBlock, ScheduleTable};
 use super::grid::VolumeGrid;
 use super::lookahead::Judge;
 use super::table_parameters;
-use crate::model::controller::Notices;
 use crate::model::drivetrain::{Decision, Drivetrain, State};
+use crate::model::memory::Notices;
 use crate::model::params::{Inputs, Params};
+use crate::model::tables::format::{CostBlock, ScheduleTable};
 
 /// How far the vehicle speed may leave the cycle's speed range over a stage
 /// before the run counts as departed from the cycle.

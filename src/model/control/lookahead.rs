@@ -3,8 +3,8 @@
 //! optimiser's forward pass and the FMU's `dpSchedule` both decide with this
 //! one function, so they take the same decisions from the same state.
 
-use super::objective::{ElectricVehicle, Objective};
 use crate::model::drivetrain::{Decision, Drivetrain, State};
+use crate::model::objective::{ElectricVehicle, Objective};
 use crate::model::params::Inputs;
 
 /// The DP options: clutch open (index 0), then `displacements` with the low
