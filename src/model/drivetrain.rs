@@ -15,6 +15,10 @@
 //! a step does not depend on how the master splits time. With leakage the flow
 //! depends on pressure and the phases are integrated by RK4 with a bounded
 //! substep and the same exact event location.
+//!
+//! This file holds what both share: the engagement, the operating point and
+//! the energy bookkeeping of a step; [`exact`] is the closed form without
+//! leakage, [`leaky`] the integration with it.
 
 use std::f64::consts::TAU;
 
@@ -23,6 +27,7 @@ use super::memory::ControlMemory;
 use super::params::{Inputs, Params};
 
 mod exact;
+mod leaky;
 pub use exact::{Course, ExactStep, StepEnd};
 
 /// What the controller asks of the PHHS for one step.
@@ -181,17 +186,15 @@ pub struct Drivetrain {
     pub accumulator: Accumulator,
 }
 
-/// Longest RK4 substep for the leaky model.
-const LEAKY_SUBSTEP_S: f64 = 1e-3;
-
-/// Where a phase ended.
-struct PhaseEnd {
-    gas: Gas,
-    elapsed_s: f64,
-    /// Integral of `p * Q_geom` over the phase.
+/// What an engaged pump/motor exchanged with the accumulator in one step.
+#[derive(Clone, Copy, Debug)]
+struct Exchange {
+    direction: Direction,
+    /// Change of the stored energy.
+    stored_change_j: f64,
+    /// `int p Q_geom dt`, the work of the geometric flow. Without leakage it
+    /// is the stored change while pumping and minus it while motoring.
     geometric_work_j: f64,
-    /// Whether the phase ran into its boundary (limit switch or window end).
-    reached_boundary: bool,
 }
 
 impl Drivetrain {
@@ -420,21 +423,70 @@ impl Drivetrain {
             );
             return;
         }
+        let exchange = self.engagement(inputs, decision).ok().map(|e| {
+            let start = Gas {
+                volume_m3: state.gas_volume_m3,
+                energy_j: state.stored_energy_j,
+            };
+            let (end, geometric_work_j) = self.run_phases(start, &e, duration_s);
+            state.gas_volume_m3 = end.volume_m3;
+            state.stored_energy_j = end.energy_j;
+            Exchange {
+                direction: e.direction,
+                stored_change_j: end.energy_j - start.energy_j,
+                geometric_work_j,
+            }
+        });
+        self.book_energies(inputs, duration_s, exchange, &mut state.energy);
+    }
+
+    /// Adds the energy flows of one step to `energy`: the demand at the
+    /// wheels and, when the pump/motor was engaged, its `exchange` with the
+    /// accumulator; what the PHHS does not take or give is left to the
+    /// brakes or the motor. The bookkeeping of both step functions, the
+    /// closed form of [`exact`] and the RK4 phases with leakage.
+    #[inline]
+    fn book_energies(
+        &self,
+        inputs: &Inputs,
+        duration_s: f64,
+        exchange: Option<Exchange>,
+        energy: &mut Energies,
+    ) {
         let wheel_power = inputs.torque_demand_nm * inputs.speed_mps / self.params.tire_radius_m;
         let demanded_j = wheel_power.abs() * duration_s;
-        let exchanged_j = match self.engagement(inputs, decision) {
-            Ok(e) => self.run_phases(state, &e, duration_s),
-            Err(_) => 0.0,
+        let eta = self.params.pump_efficiency;
+        let exchanged_j = match exchange {
+            None => 0.0,
+            Some(Exchange {
+                direction: Direction::Pumping,
+                stored_change_j,
+                geometric_work_j,
+            }) => {
+                let shaft_j = geometric_work_j / eta;
+                energy.recovered_j += stored_change_j;
+                energy.losses_j += shaft_j - stored_change_j;
+                shaft_j
+            }
+            Some(Exchange {
+                direction: Direction::Motoring,
+                stored_change_j,
+                geometric_work_j,
+            }) => {
+                let delivered_j = geometric_work_j * eta;
+                energy.discharged_j -= stored_change_j;
+                energy.reused_j += delivered_j;
+                energy.losses_j += -stored_change_j - delivered_j;
+                delivered_j
+            }
         };
-        // What the PHHS does not take or give is left to the brakes or the motor.
-        let left_j = (demanded_j - exchanged_j).max(0.0);
-        let en = &mut state.energy;
+        let residual_j = (demanded_j - exchanged_j).max(0.0);
         if wheel_power < 0.0 {
-            en.braking_j += demanded_j;
-            en.friction_j += left_j;
+            energy.braking_j += demanded_j;
+            energy.friction_j += residual_j;
         } else {
-            en.traction_j += demanded_j;
-            en.motor_j += left_j;
+            energy.traction_j += demanded_j;
+            energy.motor_j += residual_j;
         }
     }
 
@@ -461,143 +513,6 @@ impl Drivetrain {
             volume_m3: state.gas_volume_m3,
             energy_j: state.stored_energy_j,
             flows: state.energy,
-        }
-    }
-
-    /// Runs the engaged phases of one step with leakage (the leakage-free
-    /// step is in [`exact`]); returns the mechanical energy exchanged at the
-    /// wheels (absorbed while pumping, delivered while motoring).
-    fn run_phases(&self, state: &mut State, e: &Engagement, duration_s: f64) -> f64 {
-        let start = Gas {
-            volume_m3: state.gas_volume_m3,
-            energy_j: state.stored_energy_j,
-        };
-        let mut gas = start;
-        let mut remaining = duration_s;
-        let mut geometric_work_j = 0.0;
-        let mut limit = Self::limit_at(e, self.pressure(gas));
-        // At most two phases: the limit switches once, then the window end stops.
-        while remaining > 0.0 && !self.at_window_end(e.direction, gas) {
-            let end = self.run_leaky_phase(e, limit, gas, remaining);
-            geometric_work_j += end.geometric_work_j;
-            gas = end.gas;
-            remaining -= end.elapsed_s;
-            if !end.reached_boundary {
-                break;
-            }
-            limit = match limit {
-                Limit::Displacement => Limit::Torque,
-                Limit::Torque => Limit::Displacement,
-            };
-        }
-        state.gas_volume_m3 = gas.volume_m3;
-        state.stored_energy_j = gas.energy_j;
-        let stored_change_j = gas.energy_j - start.energy_j;
-        let eta = self.params.pump_efficiency;
-        let en = &mut state.energy;
-        match e.direction {
-            Direction::Pumping => {
-                let shaft_j = geometric_work_j / eta;
-                en.recovered_j += stored_change_j;
-                en.losses_j += shaft_j - stored_change_j;
-                shaft_j
-            }
-            Direction::Motoring => {
-                let delivered_j = geometric_work_j * eta;
-                en.discharged_j -= stored_change_j;
-                en.reused_j += delivered_j;
-                en.losses_j += -stored_change_j - delivered_j;
-                delivered_j
-            }
-        }
-    }
-
-    /// The boundary that ends a phase: the limit switch if it lies inside the
-    /// window in the direction of travel, else the window end.
-    fn boundary(&self, e: &Engagement, limit: Limit) -> Gas {
-        let acc = &self.accumulator;
-        let switch_ahead = match (e.direction, limit) {
-            (Direction::Pumping, Limit::Displacement) => e.switch_pressure_pa < acc.max_pressure_pa,
-            (Direction::Motoring, Limit::Torque) => e.switch_pressure_pa > acc.min_pressure_pa,
-            _ => false,
-        };
-        if switch_ahead {
-            self.gas_at_pressure(e.switch_pressure_pa)
-        } else {
-            match e.direction {
-                Direction::Pumping => self.gas_at_pressure(acc.max_pressure_pa),
-                Direction::Motoring => self.gas_at_pressure(acc.min_pressure_pa),
-            }
-        }
-    }
-
-    /// Rates `(dV/dt, d(int p Q_geom)/dt)` of the leaky model in one phase.
-    fn leaky_rates(&self, e: &Engagement, limit: Limit, volume: f64) -> (f64, f64) {
-        let p = self.accumulator.pressure_at(volume);
-        let geometric_flow = match limit {
-            Limit::Displacement => e.flow_m3_per_s,
-            Limit::Torque => e.torque_limited_power_w / p,
-        };
-        let leakage = self.params.leakage_m3_per_s_per_pa * p;
-        let volume_rate = match e.direction {
-            Direction::Pumping => -(geometric_flow - leakage),
-            Direction::Motoring => geometric_flow + leakage,
-        };
-        (volume_rate, p * geometric_flow)
-    }
-
-    fn rk4(&self, e: &Engagement, limit: Limit, volume: f64, h: f64) -> (f64, f64) {
-        let f = |v: f64| self.leaky_rates(e, limit, v);
-        let (k1, w1) = f(volume);
-        let (k2, w2) = f(volume + 0.5 * h * k1);
-        let (k3, w3) = f(volume + 0.5 * h * k2);
-        let (k4, w4) = f(volume + h * k3);
-        (
-            volume + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4),
-            h / 6.0 * (w1 + 2.0 * w2 + 2.0 * w3 + w4),
-        )
-    }
-
-    /// RK4 phase with leakage, in substeps of at most [`LEAKY_SUBSTEP_S`];
-    /// the crossing of the boundary is located by bisection on the substep length.
-    fn run_leaky_phase(&self, e: &Engagement, limit: Limit, gas: Gas, max_s: f64) -> PhaseEnd {
-        let boundary = self.boundary(e, limit);
-        let passed = |volume: f64| match e.direction {
-            Direction::Pumping => volume <= boundary.volume_m3,
-            Direction::Motoring => volume >= boundary.volume_m3,
-        };
-        let substeps = (max_s / LEAKY_SUBSTEP_S).ceil().max(1.0);
-        let h = max_s / substeps;
-        let (mut volume, mut work, mut elapsed) = (gas.volume_m3, 0.0, 0.0);
-        for _ in 0..substeps as u64 {
-            let (next, dw) = self.rk4(e, limit, volume, h);
-            if passed(next) {
-                let (mut lo, mut hi) = (0.0, h);
-                for _ in 0..80 {
-                    let mid = 0.5 * (lo + hi);
-                    if passed(self.rk4(e, limit, volume, mid).0) {
-                        hi = mid;
-                    } else {
-                        lo = mid;
-                    }
-                }
-                let (_, dw_hit) = self.rk4(e, limit, volume, hi);
-                return PhaseEnd {
-                    gas: boundary,
-                    elapsed_s: (elapsed + hi).min(max_s),
-                    geometric_work_j: work + dw_hit,
-                    reached_boundary: true,
-                };
-            }
-            volume = next;
-            work += dw;
-            elapsed += h;
-        }
-        PhaseEnd {
-            gas: self.gas_at_volume(volume),
-            elapsed_s: max_s,
-            geometric_work_j: work,
-            reached_boundary: false,
         }
     }
 }

@@ -16,7 +16,7 @@
 //! `advance` runs the three in order, so a caller that does the same gets the
 //! same numbers bit for bit.
 
-use super::{Decision, Direction, Drivetrain, Energies, Engagement, Gas, Mode};
+use super::{Decision, Direction, Drivetrain, Energies, Engagement, Exchange, Gas, Mode};
 use crate::model::params::Inputs;
 
 /// An engaged step without leakage: everything that does not depend on the
@@ -310,8 +310,8 @@ impl Drivetrain {
 
     /// Adds the energy flows of one step to `energy`: the demand at the
     /// wheels and, when `step` is engaged, the exchange that took the stored
-    /// energy from `start_energy_j` to `end_energy_j`; what the PHHS does not
-    /// take or give is left to the brakes or the motor.
+    /// energy from `start_energy_j` to `end_energy_j` (without leakage the
+    /// work of the flow is the stored change itself).
     pub fn add_step_energies(
         &self,
         inputs: &Inputs,
@@ -321,35 +321,19 @@ impl Drivetrain {
         end_energy_j: f64,
         energy: &mut Energies,
     ) {
-        let wheel_power = inputs.torque_demand_nm * inputs.speed_mps / self.params.tire_radius_m;
-        let demanded_j = wheel_power.abs() * duration_s;
-        let eta = self.params.pump_efficiency;
-        let stored_change_j = end_energy_j - start_energy_j;
-        let exchanged_j = match step.map(|s| s.engagement.direction) {
-            None => 0.0,
-            Some(Direction::Pumping) => {
-                let shaft_j = stored_change_j / eta;
-                energy.recovered_j += stored_change_j;
-                energy.losses_j += shaft_j - stored_change_j;
-                shaft_j
+        let exchange = step.map(|step| {
+            let direction = step.engagement.direction;
+            let stored_change_j = end_energy_j - start_energy_j;
+            Exchange {
+                direction,
+                stored_change_j,
+                geometric_work_j: match direction {
+                    Direction::Pumping => stored_change_j,
+                    Direction::Motoring => -stored_change_j,
+                },
             }
-            Some(Direction::Motoring) => {
-                let drawn_j = -stored_change_j;
-                let delivered_j = drawn_j * eta;
-                energy.discharged_j += drawn_j;
-                energy.reused_j += delivered_j;
-                energy.losses_j += drawn_j - delivered_j;
-                delivered_j
-            }
-        };
-        let residual_j = (demanded_j - exchanged_j).max(0.0);
-        if wheel_power < 0.0 {
-            energy.braking_j += demanded_j;
-            energy.friction_j += residual_j;
-        } else {
-            energy.traction_j += demanded_j;
-            energy.motor_j += residual_j;
-        }
+        });
+        self.book_energies(inputs, duration_s, exchange, energy);
     }
 
     /// One leakage-free step from gas volume `volume_m3` holding `energy_j`:
