@@ -207,16 +207,16 @@ fn write_variable(xml: &mut String, vr: usize, params: &Params, inputs: &Inputs)
         }
     }
     match v.access {
-        Access::RealParameter(get, _) => {
+        Access::RealParameter(_, get, _) => {
             let _ = write!(xml, "<Real{attrs} start=\"{}\"/>", real(get(params)));
         }
-        Access::RealInput(get, _) => {
+        Access::RealInput(_, get, _) => {
             let _ = write!(xml, "<Real{attrs} start=\"{}\"/>", real(get(inputs)));
         }
-        Access::RealOutput(_) => {
+        Access::RealOutput(_) | Access::StateOutput(..) => {
             let _ = write!(xml, "<Real{attrs}/>");
         }
-        Access::EnumParameter(t, get, _) => {
+        Access::EnumParameter(_, t, get, _) => {
             let _ = write!(
                 xml,
                 "<Enumeration declaredType=\"{}\"{attrs} start=\"{}\"/>",

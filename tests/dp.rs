@@ -11,6 +11,7 @@ use phhs::model::cycles::SpeedTrace;
 use phhs::model::objective::Objective;
 use phhs::model::tables::{self, schedule_file_name, POLICY_FILE_NAME};
 use phhs::model::{ControlMode, Cycle, Inputs, Model, Notices, Params};
+use phhs::variables::names;
 
 /// The policy's training problems for both cycles (each at the policy's
 /// speed scales), solved once for all tests; the unscaled ones are the
@@ -311,7 +312,7 @@ fn dp_schedule_notices_departures_once() {
     let params = schedule_params(Cycle::Jp1015);
     let (model, raised) = run_schedule(params, Cycle::Jp1015, 1.0, 2.0);
     assert_eq!(raised, Notices::DEPARTED_FROM_CYCLE);
-    let message = model.notice_message(Notices::DEPARTED_FROM_CYCLE);
+    let message = names::notice(&model.notice(Notices::DEPARTED_FROM_CYCLE));
     assert!(
         message.contains("jp1015") && message.contains("departs"),
         "{message}"
@@ -323,7 +324,7 @@ fn dp_schedule_notices_departures_once() {
     };
     let (model, raised) = run_schedule(changed, Cycle::Jp1015, 1.0, 0.0);
     assert_eq!(raised, Notices::PARAMETERS_DIFFER);
-    let message = model.notice_message(Notices::PARAMETERS_DIFFER);
+    let message = names::notice(&model.notice(Notices::PARAMETERS_DIFFER));
     assert!(
         message.contains("pump.efficiency") && message.contains("0.95"),
         "{message}"

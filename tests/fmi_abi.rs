@@ -274,8 +274,7 @@ fn truncated_and_corrupt_blobs_are_refused() {
     guid[20] ^= 0x20;
     assert!(refuse(&guid, "guid").contains("GUID"));
     let mut lifecycle = blob.clone();
-    let payload =
-        blob.len() - phhs::instance::snapshot::PAYLOAD_LEN - phhs::instance::snapshot::CHECKSUM_LEN;
+    let payload = phhs::instance::snapshot::payload_offset(phhs::description::guid().len());
     lifecycle[payload] = 200;
     assert!(refuse(&lifecycle, "lifecycle").contains("lifecycle"));
     // The intact blob still works.

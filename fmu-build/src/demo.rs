@@ -18,7 +18,8 @@ use phhs::dp::{solve, Problem, Run, DEFAULT_GRID_POINTS};
 use phhs::model::control::baked_policy;
 use phhs::model::cycles::SpeedTrace;
 use phhs::model::objective::ElectricVehicle;
-use phhs::model::{ControlMode, Cycle, Decision, Params, State};
+use phhs::model::{ControlMode, Cycle, Decision, InputField, ParamField, Params, State};
+use phhs::variables::{names, Access, VARIABLES};
 
 use crate::dp_cli::{self, ev_alone_row, strategy_row, COMPARISON_HEADER};
 use crate::host::{Fmu, Instance};
@@ -266,16 +267,22 @@ fn optimiser_run(problem: &Problem, cycle: Cycle, strategy: Strategy) -> Result<
 
 /// Sets the parameters of `strategy` on `cycle`.
 fn configure(instance: &Instance, cycle: Cycle, strategy: Strategy) -> Result<(), String> {
-    instance.set_enumeration_by_name("control.mode", strategy.mode().name())?;
+    let name = names::parameter_name;
+    instance.set_enumeration_by_name(name(ParamField::control_mode), strategy.mode().name())?;
     match strategy {
         Strategy::Fixed => {
             let rule = paper_fixed_decision(cycle);
             instance.set_reals_by_name(&[
-                ("control.fixedDisplacement", rule.displacement_m3_per_rev),
-                ("control.fixedRatio", rule.ratio),
+                (
+                    name(ParamField::fixed_displacement_m3_per_rev),
+                    rule.displacement_m3_per_rev,
+                ),
+                (name(ParamField::fixed_ratio), rule.ratio),
             ])
         }
-        Strategy::Schedule => instance.set_enumeration_by_name("control.cycle", cycle.name()),
+        Strategy::Schedule => {
+            instance.set_enumeration_by_name(name(ParamField::control_cycle), cycle.name())
+        }
         Strategy::Policy => Ok(()),
     }
 }
@@ -283,20 +290,18 @@ fn configure(instance: &Instance, cycle: Cycle, strategy: Strategy) -> Result<()
 /// Puts one output's value where it belongs in the state.
 type Setter = fn(&mut State, f64);
 
-/// Outputs read after every stage, with their place in the state the
-/// optimiser's bookkeeping (`forward::run_with`) works on.
-const STATE_OUTPUTS: [(&str, Setter); 10] = [
-    ("energy.braking", |s, x| s.energy.braking_j = x),
-    ("energy.recovered", |s, x| s.energy.recovered_j = x),
-    ("energy.reused", |s, x| s.energy.reused_j = x),
-    ("energy.friction", |s, x| s.energy.friction_j = x),
-    ("energy.traction", |s, x| s.energy.traction_j = x),
-    ("energy.motor", |s, x| s.energy.motor_j = x),
-    ("energy.losses", |s, x| s.energy.losses_j = x),
-    ("energy.discharged", |s, x| s.energy.discharged_j = x),
-    ("accumulator.gasVolume", |s, x| s.gas_volume_m3 = x),
-    ("accumulator.energy", |s, x| s.stored_energy_j = x),
-];
+/// The outputs read after every stage: the state outputs of the variable
+/// table, with their place in the state the optimiser's bookkeeping
+/// (`forward::run_with`) works on.
+fn state_outputs() -> Vec<(&'static str, Setter)> {
+    VARIABLES
+        .iter()
+        .filter_map(|v| match v.access {
+            Access::StateOutput(_, set) => Some((v.name, set)),
+            _ => None,
+        })
+        .collect()
+}
 
 /// The value references used at every stage.
 struct Probes {
@@ -306,6 +311,8 @@ struct Probes {
     /// `pump.displacement`, `coupler.ratio`: the decision at the stage start.
     decision: Vec<u32>,
     state: Vec<u32>,
+    /// Where each of `state` goes in the state.
+    state_setters: Vec<Setter>,
 }
 
 impl Probes {
@@ -316,12 +323,18 @@ impl Probes {
                 .map(|name| fmu.value_reference(name, ScalarType::Real))
                 .collect::<Result<Vec<_>, _>>()
         };
+        let input = names::input_name;
+        let (state, state_setters): (Vec<&str>, Vec<Setter>) = state_outputs().into_iter().unzip();
         Ok(Probes {
-            inputs: reals(&["vehicle.speed", "vehicle.torqueDemand"])?,
+            inputs: reals(&[
+                input(InputField::speed_mps),
+                input(InputField::torque_demand_nm),
+            ])?,
             mode: fmu.value_reference("phhs.mode", ScalarType::Integer)?,
             clutch: fmu.value_reference("clutch.engaged", ScalarType::Boolean)?,
             decision: reals(&["pump.displacement", "coupler.ratio"])?,
-            state: reals(&STATE_OUTPUTS.map(|(name, _)| name))?,
+            state: reals(&state)?,
+            state_setters,
         })
     }
 }
@@ -407,7 +420,7 @@ fn step_stage(
     let shown = instance.get_real(&probes.decision)?;
     instance.do_step(time_s, duration_s)?;
     let values = instance.get_real(&probes.state)?;
-    for ((_, set), value) in STATE_OUTPUTS.iter().zip(values) {
+    for (set, value) in probes.state_setters.iter().zip(values) {
         set(state, value);
     }
     let decision = if engaged {

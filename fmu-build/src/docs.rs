@@ -9,9 +9,7 @@ use std::fmt::Write;
 use phhs::description::{self, LOG_CATEGORIES};
 use phhs::model::control;
 use phhs::model::{ControlMode, Drivetrain, Inputs, Mode, Params};
-use phhs::variables::{
-    Access, BaseType, Causality, EnumType, Variable, CONTROL_MODE_TYPE, CYCLE_TYPE, VARIABLES,
-};
+use phhs::variables::{names, Access, BaseType, Causality, EnumType, Variable, VARIABLES};
 
 const TEMPLATE: &str = include_str!("../templates/index.html");
 pub const FMPY_EXAMPLE: &str = include_str!("../templates/fmpy_example.py");
@@ -120,10 +118,13 @@ fn start_text(v: &Variable) -> Option<String> {
     let params = Params::default();
     let inputs = Inputs::default();
     match v.access {
-        Access::RealParameter(get, _) => Some(quantity(v, get(&params))),
-        Access::RealInput(get, _) => Some(quantity(v, get(&inputs))),
-        Access::EnumParameter(t, get, _) => Some(enum_item_name(t, get(&params))),
-        Access::RealOutput(_) | Access::IntegerOutput(_) | Access::BooleanOutput(_) => None,
+        Access::RealParameter(_, get, _) => Some(quantity(v, get(&params))),
+        Access::RealInput(_, get, _) => Some(quantity(v, get(&inputs))),
+        Access::EnumParameter(_, t, get, _) => Some(enum_item_name(t, get(&params))),
+        Access::RealOutput(_)
+        | Access::StateOutput(..)
+        | Access::IntegerOutput(_)
+        | Access::BooleanOutput(_) => None,
     }
 }
 
@@ -197,8 +198,12 @@ fn enum_type_html(t: &EnumType, used_by: &str) -> String {
 }
 
 fn enumerations_html() -> String {
-    let mut html = enum_type_html(&CONTROL_MODE_TYPE, "control.mode");
-    html.push_str(&enum_type_html(&CYCLE_TYPE, "control.cycle"));
+    let mut html = String::new();
+    for v in VARIABLES {
+        if let Some(t) = v.enum_type() {
+            html.push_str(&enum_type_html(t, v.name));
+        }
+    }
     html.push_str(
         "<h3><code>phhs.mode</code> (Integer output)</h3>\n<table>\n\
          <tr><th>value</th><th>mode</th><th>meaning</th></tr>\n",
@@ -286,7 +291,7 @@ fn dp_tables_note() -> String {
         Err(message) => format!(
             "This build contains no DP tables: selecting dpSchedule or dpPolicy is refused with the \
              message \u{201c}{}\u{201d}.",
-            escape(&message)
+            escape(&names::tables_error(&message))
         ),
     }
 }

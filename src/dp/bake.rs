@@ -13,12 +13,12 @@ use super::forward::{dp_forward, fixed, paper_fixed_decision, policy_run, schedu
 use super::problem::{Problem, DEFAULT_GRID_POINTS};
 use crate::model::control::policy::Policy;
 use crate::model::control::schedule::Schedule;
-use crate::model::control::table_parameters;
 use crate::model::cycles::SpeedTrace;
 use crate::model::objective::Objective;
 use crate::model::tables::format::{CostBlock, PolicyTable, ScheduleTable, TableHeader, TableKind};
 use crate::model::tables::{schedule_file_name, POLICY_FILE_NAME};
 use crate::model::{Cycle, Params};
+use crate::variables::names::dp_table_parameters;
 
 /// Where the baked tables live, relative to the workspace root.
 pub const TABLE_DIR: &str = "data/tables";
@@ -45,10 +45,7 @@ pub fn header_for(problem: &Problem, kind: TableKind, cycle: &str) -> TableHeade
         grid_points: problem.grid.points as u32,
         full_volume_m3: problem.grid.full_volume_m3,
         empty_volume_m3: problem.grid.empty_volume_m3,
-        parameters: table_parameters(problem.params())
-            .into_iter()
-            .map(|(n, v)| (n.to_string(), v))
-            .collect(),
+        parameters: dp_table_parameters(problem.params()),
         options: problem.options.clone(),
         ev: problem.ev,
     }

@@ -7,6 +7,7 @@ use crate::model::cycles::SpeedTrace;
 use crate::model::objective::{ElectricVehicle, Objective};
 use crate::model::vehicle::{RoadLoad, Stage};
 use crate::model::{Decision, Drivetrain, Params};
+use crate::variables::names;
 
 /// Default number of gas-volume grid points (design card, section 4).
 pub const DEFAULT_GRID_POINTS: usize = 1000;
@@ -55,7 +56,7 @@ impl Problem {
         grid_points: usize,
         objective: Objective,
     ) -> Result<Problem, String> {
-        params.validate().map_err(|e| e.to_string())?;
+        params.validate().map_err(|e| names::param_error(&e))?;
         if !(stage_s.is_finite() && stage_s > 0.0) {
             return Err(format!("the stage length must be > 0 s, got {stage_s}"));
         }

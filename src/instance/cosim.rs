@@ -5,6 +5,7 @@
 use std::ffi::CStr;
 
 use crate::model::State;
+use crate::variables::{self, names, Access, VARIABLES};
 
 use super::clock::seconds;
 use super::{Arg, Category, Function, Instance, Lifecycle, Status, EMPTY_C_STRING};
@@ -40,43 +41,29 @@ impl StatusKind {
 #[cfg(any(test, feature = "panic-hook"))]
 pub const PANIC_TRIGGER_TORQUE_NM: f64 = f64::MAX;
 
-/// The fields of `state` with the names of their outputs.
-fn named_fields(state: &State) -> [(&'static str, f64); 10] {
-    let e = &state.energy;
-    [
-        ("accumulator.gasVolume", state.gas_volume_m3),
-        ("accumulator.energy", state.stored_energy_j),
-        ("energy.braking", e.braking_j),
-        ("energy.recovered", e.recovered_j),
-        ("energy.reused", e.reused_j),
-        ("energy.friction", e.friction_j),
-        ("energy.traction", e.traction_j),
-        ("energy.motor", e.motor_j),
-        ("energy.losses", e.losses_j),
-        ("energy.discharged", e.discharged_j),
-    ]
-}
-
-/// Whether every field of `state` is finite, without a branch per field:
-/// `x - x` is +0 (all bits clear) for a finite `x` and NaN for an infinite
-/// or NaN one, so the bits of all differences or-ed together are zero
-/// exactly when every field is finite.
+/// Whether every state output of `state` is finite, without a branch per
+/// field: `x - x` is +0 (all bits clear) for a finite `x` and NaN for an
+/// infinite or NaN one, so the bits of all differences or-ed together are
+/// zero exactly when every field is finite.
 #[inline]
 #[allow(clippy::eq_op)] // `x - x` is the point: it is not 0 for every `x`.
 fn is_finite(state: &State) -> bool {
-    let bits = named_fields(state)
+    let bits = variables::state_values(state)
         .iter()
-        .fold(0, |bits, (_, x)| bits | (x - x).to_bits());
+        .fold(0, |bits, x| bits | (x - x).to_bits());
     bits == 0
 }
 
-/// The first variable of `state` that is not finite.
+/// The first state output of `state` that is not finite.
 #[cold]
-fn non_finite_field(state: &State) -> &'static str {
-    named_fields(state)
-        .into_iter()
-        .find(|(_, value)| !value.is_finite())
-        .map_or("the state", |(name, _)| name)
+fn non_finite_output(state: &State) -> &'static str {
+    VARIABLES
+        .iter()
+        .find_map(|v| match v.access {
+            Access::StateOutput(get, _) if !get(state).is_finite() => Some(v.name),
+            _ => None,
+        })
+        .unwrap_or("the state")
 }
 
 const NO_ASYNC: &str = "fmi2DoStep runs synchronously (canRunAsynchronuously = false)";
@@ -108,7 +95,7 @@ impl Instance {
                 // Finite but absurd inputs or parameters (a torque demand of
                 // 1e308 N.m) can overflow; refuse rather than report infinity.
                 if !is_finite(&inst.model.state) {
-                    let name = non_finite_field(&inst.model.state);
+                    let name = non_finite_output(&inst.model.state);
                     inst.model.state = before;
                     return Err(format!(
                         "the step to {} s would make {name} non-finite: the inputs or parameters are far outside any physical range; no value was changed",
@@ -121,7 +108,7 @@ impl Instance {
                 for notice in notices.iter() {
                     let model = &inst.model;
                     inst.log
-                        .message_with(Status::Warning, Category::Warning, || model.notice_message(notice));
+                        .message_with(Status::Warning, Category::Warning, || names::notice(&model.notice(notice)));
                 }
                 Ok(if notices.is_empty() { Status::Ok } else { Status::Warning })
             },

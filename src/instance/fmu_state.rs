@@ -132,8 +132,8 @@ impl Instance {
     ) -> Status {
         self.call(Function::SerializedFmuStateSize, String::new, |inst| {
             let size = size?;
-            inst.saved(state.ok_or("FMUstate is NULL")?)?;
-            *size = snapshot::serialized_len(description::guid().len());
+            let snapshot = inst.saved(state.ok_or("FMUstate is NULL")?)?;
+            *size = snapshot::encode(snapshot, description::guid()).len();
             Ok(Status::Ok)
         })
     }

@@ -23,6 +23,7 @@ use std::path::{Path, PathBuf};
 
 use crate::description;
 use crate::model::{Model, Params};
+use crate::variables::names;
 
 pub use clock::Clock;
 pub use cosim::StatusKind;
@@ -405,7 +406,7 @@ impl Instance {
         self.call(Function::ExitInitializationMode, String::new, |inst| {
             inst.model
                 .check()
-                .map_err(|reason| format!("invalid parameters: {reason}"))?;
+                .map_err(|error| format!("invalid parameters: {}", names::model_error(&error)))?;
             inst.lifecycle = Lifecycle::StepComplete;
             Ok(Status::Ok)
         })

@@ -207,6 +207,15 @@ mod tests {
                         );
                         assert_eq!((integer, boolean), (None, None), "{}", v.name);
                     }
+                    Access::StateOutput(get, _) => {
+                        assert_eq!(
+                            real.map(f64::to_bits),
+                            Some(get(&model.state).to_bits()),
+                            "{}",
+                            v.name
+                        );
+                        assert_eq!((integer, boolean), (None, None), "{}", v.name);
+                    }
                     Access::IntegerOutput(get) => {
                         assert_eq!(integer, Some(get(&view)), "{}", v.name);
                         assert_eq!((real, boolean), (None, None), "{}", v.name);

@@ -15,29 +15,39 @@
 //! | 2 | format version (u16) = 1 |
 //! | 2 | GUID length in bytes (u16) |
 //! | n | GUID (ASCII, as in `modelDescription.xml`) |
-//! | 4 | payload length in bytes (u32) = 290 |
-//! | 1 | lifecycle state (u8, [`Lifecycle`] index) |
+//! | 4 | payload length in bytes (u32) |
+//! | | the payload, in sections: |
+//! | 1 | the instance: lifecycle state (u8, [`Lifecycle`] index) |
 //! | 8 | current time, ticks of 1 ns (i64) |
 //! | 8 | start time, ticks (i64) |
 //! | 1 | stop time defined (u8, 0 or 1) |
 //! | 8 | stop time, ticks (i64; 0 when undefined) |
-//! | 4 | `control.mode` (i32) |
-//! | 4 | `control.cycle` (i32) |
-//! | 19 x 8 | the Real parameters, in the order of [`Params`]' fields |
-//! | 4 x 8 | the inputs, in the order of [`Inputs`]' fields |
-//! | 8 | accumulator gas volume, m3 |
-//! | 8 | energy stored in the accumulator, J |
-//! | 8 x 8 | the cumulative energies, in the order of [`Energies`]' fields |
+//! | | the parameters: every parameter of the variable table in value reference order, by type: |
+//! | 4 | an Enumeration (i32; `control.mode`, `control.cycle`) |
+//! | 8 | a Real (the 19 Real parameters) |
+//! | | the inputs: every input of the table in value reference order |
+//! | 8 | each (the 4 Real inputs) |
+//! | | the model state: every state output of the table in value reference order |
+//! | 8 | each (gas volume, stored energy and the 8 cumulative energies) |
 //! | 8 | checksum: the first 8 bytes of the SHA-256 of all bytes before it |
 //!
+//! The payload is 298 bytes with the table of this build. The variable table
+//! fixes the layout of the three table sections, so a new variable needs no
+//! change here: an Integer parameter would take 4 bytes like an
+//! Enumeration, a String parameter a u32 length and its UTF-8 bytes (the
+//! payload length states the total). State that is not an FMI variable, such
+//! as the controller's memory, follows as sections of its own, each with a
+//! new format version.
+//!
 //! The GUID ties a blob to the interface and tables it was written with: a
-//! blob from another build is refused rather than misread. The checksum
-//! catches what no range check can: a blob altered in storage or transit
-//! whose altered values still look plausible.
+//! blob from another build (another table, so another layout) is refused
+//! rather than misread. The checksum catches what no range check can: a blob
+//! altered in storage or transit whose altered values still look plausible.
 
 use sha2::{Digest, Sha256};
 
-use crate::model::{ControlMemory, ControlMode, Cycle, Energies, Inputs, Params, State};
+use crate::model::{ControlMemory, Energies, Inputs, Params, State};
+use crate::variables::{names, state_values, Access, VARIABLES};
 
 use super::clock::{Clock, MAX_TIME_S, TICKS_PER_SECOND};
 use super::lifecycle::{Function, Lifecycle};
@@ -45,16 +55,13 @@ use super::lifecycle::{Function, Lifecycle};
 pub const MAGIC: &[u8; 8] = b"PHHSSTAT";
 pub const FORMAT_VERSION: u16 = 1;
 
-const REAL_PARAMETER_COUNT: usize = 19;
-const INPUT_COUNT: usize = 4;
-const ENERGY_COUNT: usize = 8;
-
-/// Payload size in bytes (see the table in the module documentation).
-pub const PAYLOAD_LEN: usize =
-    1 + 8 + 8 + 1 + 8 + 4 + 4 + 8 * (REAL_PARAMETER_COUNT + INPUT_COUNT + 2 + ENERGY_COUNT);
-
 /// Size of the checksum that ends a serialized state.
 pub const CHECKSUM_LEN: usize = 8;
+
+/// Where the payload starts in a blob with a GUID of `guid_len` bytes.
+pub fn payload_offset(guid_len: usize) -> usize {
+    MAGIC.len() + 2 + 2 + guid_len + 4
+}
 
 /// The checksum of `bytes`: the first [`CHECKSUM_LEN`] bytes of their SHA-256.
 fn checksum(bytes: &[u8]) -> [u8; CHECKSUM_LEN] {
@@ -74,182 +81,65 @@ pub struct Snapshot {
     pub model_state: State,
 }
 
-/// The serialized size for a GUID of `guid_len` bytes.
-pub fn serialized_len(guid_len: usize) -> usize {
-    MAGIC.len() + 2 + 2 + guid_len + 4 + PAYLOAD_LEN + CHECKSUM_LEN
-}
-
-fn real_params(p: &Params) -> [f64; REAL_PARAMETER_COUNT] {
-    // Destructured without `..` so that a new parameter cannot be left out.
-    let Params {
-        control_mode: _,
-        control_cycle: _,
-        fixed_displacement_m3_per_rev,
-        fixed_ratio,
-        ratio_low,
-        ratio_high,
-        min_speed_mps,
-        vehicle_mass_kg,
-        tire_radius_m,
-        transmission_ratio,
-        final_drive_ratio,
-        max_displacement_m3_per_rev,
-        rated_speed_rad_per_s,
-        pump_efficiency,
-        leakage_m3_per_s_per_pa,
-        precharge_pressure_pa,
-        precharge_volume_m3,
-        min_pressure_pa,
-        max_pressure_pa,
-        polytropic_exponent,
-        initial_pressure_pa,
-    } = *p;
-    [
-        fixed_displacement_m3_per_rev,
-        fixed_ratio,
-        ratio_low,
-        ratio_high,
-        min_speed_mps,
-        vehicle_mass_kg,
-        tire_radius_m,
-        transmission_ratio,
-        final_drive_ratio,
-        max_displacement_m3_per_rev,
-        rated_speed_rad_per_s,
-        pump_efficiency,
-        leakage_m3_per_s_per_pa,
-        precharge_pressure_pa,
-        precharge_volume_m3,
-        min_pressure_pa,
-        max_pressure_pa,
-        polytropic_exponent,
-        initial_pressure_pa,
-    ]
-}
-
-fn params_from(
-    control_mode: ControlMode,
-    control_cycle: Cycle,
-    r: [f64; REAL_PARAMETER_COUNT],
-) -> Params {
-    Params {
-        control_mode,
-        control_cycle,
-        fixed_displacement_m3_per_rev: r[0],
-        fixed_ratio: r[1],
-        ratio_low: r[2],
-        ratio_high: r[3],
-        min_speed_mps: r[4],
-        vehicle_mass_kg: r[5],
-        tire_radius_m: r[6],
-        transmission_ratio: r[7],
-        final_drive_ratio: r[8],
-        max_displacement_m3_per_rev: r[9],
-        rated_speed_rad_per_s: r[10],
-        pump_efficiency: r[11],
-        leakage_m3_per_s_per_pa: r[12],
-        precharge_pressure_pa: r[13],
-        precharge_volume_m3: r[14],
-        min_pressure_pa: r[15],
-        max_pressure_pa: r[16],
-        polytropic_exponent: r[17],
-        initial_pressure_pa: r[18],
-    }
-}
-
-fn input_values(i: &Inputs) -> [f64; INPUT_COUNT] {
-    let Inputs {
-        speed_mps,
-        torque_demand_nm,
-        displacement_command_m3_per_rev,
-        ratio_command,
-    } = *i;
-    [
-        speed_mps,
-        torque_demand_nm,
-        displacement_command_m3_per_rev,
-        ratio_command,
-    ]
-}
-
-fn inputs_from(v: [f64; INPUT_COUNT]) -> Inputs {
-    Inputs {
-        speed_mps: v[0],
-        torque_demand_nm: v[1],
-        displacement_command_m3_per_rev: v[2],
-        ratio_command: v[3],
-    }
-}
-
-fn energy_values(e: &Energies) -> [f64; ENERGY_COUNT] {
-    let Energies {
-        braking_j,
-        recovered_j,
-        reused_j,
-        friction_j,
-        traction_j,
-        motor_j,
-        losses_j,
-        discharged_j,
-    } = *e;
-    [
-        braking_j,
-        recovered_j,
-        reused_j,
-        friction_j,
-        traction_j,
-        motor_j,
-        losses_j,
-        discharged_j,
-    ]
-}
-
-fn energies_from(v: [f64; ENERGY_COUNT]) -> Energies {
-    Energies {
-        braking_j: v[0],
-        recovered_j: v[1],
-        reused_j: v[2],
-        friction_j: v[3],
-        traction_j: v[4],
-        motor_j: v[5],
-        losses_j: v[6],
-        discharged_j: v[7],
-    }
-}
-
 /// Writes `snapshot` for an FMU with GUID `guid`.
 pub fn encode(snapshot: &Snapshot, guid: &str) -> Vec<u8> {
-    let mut out = Vec::with_capacity(serialized_len(guid.len()));
+    let mut payload = Vec::with_capacity(512);
+    write_instance(&mut payload, snapshot);
+    write_parameters(&mut payload, &snapshot.params);
+    write_inputs(&mut payload, &snapshot.inputs);
+    write_model_state(&mut payload, &snapshot.model_state);
+    let mut out = Vec::with_capacity(payload_offset(guid.len()) + payload.len() + CHECKSUM_LEN);
     out.extend_from_slice(MAGIC);
     out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
     let guid_len = u16::try_from(guid.len()).expect("a GUID is far shorter than 64 KiB");
     out.extend_from_slice(&guid_len.to_le_bytes());
     out.extend_from_slice(guid.as_bytes());
-    out.extend_from_slice(&(PAYLOAD_LEN as u32).to_le_bytes());
-    let payload_start = out.len();
+    let payload_len = u32::try_from(payload.len()).expect("a snapshot is far shorter than 4 GiB");
+    out.extend_from_slice(&payload_len.to_le_bytes());
+    out.extend_from_slice(&payload);
+    let sum = checksum(&out);
+    out.extend_from_slice(&sum);
+    out
+}
+
+/// The section of the instance: lifecycle state and clock.
+fn write_instance(out: &mut Vec<u8>, snapshot: &Snapshot) {
     let clock = &snapshot.clock;
     out.push(snapshot.lifecycle as u8);
     out.extend_from_slice(&clock.now_ticks.to_le_bytes());
     out.extend_from_slice(&clock.start_ticks.to_le_bytes());
     out.push(u8::from(clock.stop_ticks.is_some()));
     out.extend_from_slice(&clock.stop_ticks.unwrap_or(0).to_le_bytes());
-    out.extend_from_slice(&(snapshot.params.control_mode as i32).to_le_bytes());
-    out.extend_from_slice(&(snapshot.params.control_cycle as i32).to_le_bytes());
-    let reals = real_params(&snapshot.params)
-        .into_iter()
-        .chain(input_values(&snapshot.inputs))
-        .chain([
-            snapshot.model_state.gas_volume_m3,
-            snapshot.model_state.stored_energy_j,
-        ])
-        .chain(energy_values(&snapshot.model_state.energy));
-    for value in reals {
+}
+
+/// The section of the parameters, from the variable table.
+fn write_parameters(out: &mut Vec<u8>, params: &Params) {
+    for v in VARIABLES {
+        match v.access {
+            Access::EnumParameter(_, _, get, _) => {
+                out.extend_from_slice(&get(params).to_le_bytes())
+            }
+            Access::RealParameter(_, get, _) => out.extend_from_slice(&get(params).to_le_bytes()),
+            _ => {}
+        }
+    }
+}
+
+/// The section of the inputs, from the variable table.
+fn write_inputs(out: &mut Vec<u8>, inputs: &Inputs) {
+    for v in VARIABLES {
+        if let Access::RealInput(_, get, _) = v.access {
+            out.extend_from_slice(&get(inputs).to_le_bytes());
+        }
+    }
+}
+
+/// The section of the model state: the state outputs of the variable table.
+/// (The controller's memory is not among them.)
+fn write_model_state(out: &mut Vec<u8>, state: &State) {
+    for value in state_values(state) {
         out.extend_from_slice(&value.to_le_bytes());
     }
-    debug_assert_eq!(out.len() - payload_start, PAYLOAD_LEN);
-    let sum = checksum(&out);
-    out.extend_from_slice(&sum);
-    out
 }
 
 /// Reads fields off a byte slice, checking every length.
@@ -301,15 +191,14 @@ impl<'a> Reader<'a> {
         Ok(i64::from_le_bytes(self.array(what)?))
     }
 
-    fn reals<const N: usize>(&mut self, what: &str) -> Result<[f64; N], String> {
-        let mut values = [0.0; N];
-        for value in &mut values {
-            *value = f64::from_le_bytes(self.array(what)?);
-            if !value.is_finite() {
-                return Err(format!("serialized FMU state has a non-finite {what}"));
-            }
+    /// A Real, which must be finite.
+    fn real(&mut self, what: &str) -> Result<f64, String> {
+        let value = f64::from_le_bytes(self.array(what)?);
+        if value.is_finite() {
+            Ok(value)
+        } else {
+            Err(format!("serialized FMU state has a non-finite {what}"))
         }
-        Ok(values)
     }
 }
 
@@ -335,19 +224,24 @@ pub fn decode(bytes: &[u8], guid: &str) -> Result<Snapshot, String> {
         ));
     }
     let payload_len = r.u32("the payload length")? as usize;
-    if payload_len != PAYLOAD_LEN {
-        return Err(format!(
-            "serialized FMU state declares a payload of {payload_len} bytes; format version {FORMAT_VERSION} has {PAYLOAD_LEN}"
-        ));
-    }
     let remaining = bytes.len() - r.offset;
-    if remaining != PAYLOAD_LEN + CHECKSUM_LEN {
+    if remaining.checked_sub(CHECKSUM_LEN) != Some(payload_len) {
         return Err(format!(
-            "serialized FMU state has {remaining} bytes of payload and checksum; {} expected",
-            PAYLOAD_LEN + CHECKSUM_LEN
+            "serialized FMU state declares a payload of {payload_len} bytes, but {remaining} bytes of payload and checksum follow; {} expected",
+            payload_len.saturating_add(CHECKSUM_LEN)
         ));
     }
-    let snapshot = decode_payload(&mut r)?;
+    let mut payload = Reader {
+        bytes: &bytes[r.offset..r.offset + payload_len],
+        offset: 0,
+    };
+    let snapshot = decode_payload(&mut payload)?;
+    let left_over = payload.bytes.len() - payload.offset;
+    if left_over != 0 {
+        return Err(format!(
+            "serialized FMU state has {left_over} bytes after its last section; format version {FORMAT_VERSION} ends there"
+        ));
+    }
     validate(&snapshot)?;
     // Checked last so that a value out of range is named as such; any other
     // alteration is caught here.
@@ -362,6 +256,20 @@ pub fn decode(bytes: &[u8], guid: &str) -> Result<Snapshot, String> {
 }
 
 fn decode_payload(r: &mut Reader) -> Result<Snapshot, String> {
+    let (lifecycle, clock) = read_instance(r)?;
+    let params = read_parameters(r)?;
+    let inputs = read_inputs(r)?;
+    let model_state = read_model_state(r)?;
+    Ok(Snapshot {
+        lifecycle,
+        clock,
+        params,
+        inputs,
+        model_state,
+    })
+}
+
+fn read_instance(r: &mut Reader) -> Result<(Lifecycle, Clock), String> {
     let lifecycle_index = r.u8("lifecycle state")?;
     let lifecycle = Lifecycle::from_index(lifecycle_index).ok_or_else(|| {
         format!("serialized FMU state has an unknown lifecycle state {lifecycle_index}")
@@ -382,34 +290,59 @@ fn decode_payload(r: &mut Reader) -> Result<Snapshot, String> {
             ))
         }
     };
-    let mode = r.i32("control.mode")?;
-    let control_mode = ControlMode::from_index(mode).ok_or_else(|| {
-        format!("serialized FMU state has control.mode = {mode}, not an item of ControlMode")
-    })?;
-    let cycle = r.i32("control.cycle")?;
-    let control_cycle = Cycle::from_index(cycle).ok_or_else(|| {
-        format!("serialized FMU state has control.cycle = {cycle}, not an item of DriveCycle")
-    })?;
-    let params = params_from(control_mode, control_cycle, r.reals("parameter")?);
-    let inputs = inputs_from(r.reals("input")?);
-    let [gas_volume_m3, stored_energy_j] = r.reals("accumulator state")?;
-    let energy = energies_from(r.reals("energy")?);
-    Ok(Snapshot {
-        lifecycle,
-        clock: Clock {
-            now_ticks,
-            start_ticks,
-            stop_ticks,
-        },
-        params,
-        inputs,
-        model_state: State {
-            gas_volume_m3,
-            stored_energy_j,
-            energy,
-            control: ControlMemory::default(),
-        },
-    })
+    let clock = Clock {
+        now_ticks,
+        start_ticks,
+        stop_ticks,
+    };
+    Ok((lifecycle, clock))
+}
+
+/// The parameters in the order [`write_parameters`] wrote them; each is
+/// set, so nothing of the defaults they start from is left.
+fn read_parameters(r: &mut Reader) -> Result<Params, String> {
+    let mut params = Params::default();
+    for v in VARIABLES {
+        match v.access {
+            Access::EnumParameter(_, t, _, set) => {
+                let value = r.i32(v.name)?;
+                if !set(&mut params, value) {
+                    return Err(format!(
+                        "serialized FMU state has {} = {value}, not an item of {}",
+                        v.name, t.name
+                    ));
+                }
+            }
+            Access::RealParameter(_, _, set) => set(&mut params, r.real(v.name)?),
+            _ => {}
+        }
+    }
+    Ok(params)
+}
+
+fn read_inputs(r: &mut Reader) -> Result<Inputs, String> {
+    let mut inputs = Inputs::default();
+    for v in VARIABLES {
+        if let Access::RealInput(_, _, set) = v.access {
+            set(&mut inputs, r.real(v.name)?);
+        }
+    }
+    Ok(inputs)
+}
+
+fn read_model_state(r: &mut Reader) -> Result<State, String> {
+    let mut state = State {
+        gas_volume_m3: 0.0,
+        stored_energy_j: 0.0,
+        energy: Energies::default(),
+        control: ControlMemory::default(),
+    };
+    for v in VARIABLES {
+        if let Access::StateOutput(_, set) = v.access {
+            set(&mut state, r.real(v.name)?);
+        }
+    }
+    Ok(state)
 }
 
 /// Values a snapshot taken from an instance always satisfies.
@@ -437,17 +370,9 @@ fn validate(s: &Snapshot) -> Result<(), String> {
             "serialized FMU state has a time beyond +-{MAX_TIME_S} s"
         ));
     }
-    for (input, value) in [
-        ("vehicle.speed", s.inputs.speed_mps),
-        ("vehicle.torqueDemand", s.inputs.torque_demand_nm),
-        (
-            "control.displacementCommand",
-            s.inputs.displacement_command_m3_per_rev,
-        ),
-        ("control.ratioCommand", s.inputs.ratio_command),
-    ] {
-        Inputs::check(input, value).map_err(|e| format!("serialized FMU state: {e}"))?;
-    }
+    s.inputs
+        .check_all()
+        .map_err(|e| format!("serialized FMU state: {}", names::input_error(&e)))?;
     let stored = s.model_state.stored_energy_j;
     if !stored.is_finite() || stored < 0.0 {
         return Err(format!(
@@ -463,9 +388,12 @@ fn validate(s: &Snapshot) -> Result<(), String> {
     // Before initialization the parameters may be mid-way through being set;
     // they are checked when initialization ends.
     if s.lifecycle.is_initialized() {
-        s.params
-            .validate()
-            .map_err(|e| format!("serialized FMU state has invalid parameters: {e}"))?;
+        s.params.validate().map_err(|e| {
+            format!(
+                "serialized FMU state has invalid parameters: {}",
+                names::param_error(&e)
+            )
+        })?;
     }
     Ok(())
 }
@@ -473,6 +401,7 @@ fn validate(s: &Snapshot) -> Result<(), String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::{ControlMode, Cycle};
 
     const GUID: &str = "{01234567-89ab-cdef-0123-456789abcdef}";
 
@@ -518,19 +447,40 @@ mod tests {
 
     #[test]
     fn payload_length_matches_the_documented_table() {
-        assert_eq!(PAYLOAD_LEN, 298);
-        assert_eq!(serialized_len(GUID.len()), 8 + 2 + 2 + 38 + 4 + 298 + 8);
+        assert_eq!(payload_offset(GUID.len()), 8 + 2 + 2 + 38 + 4);
+        assert_eq!(encode(&sample(), GUID).len(), 8 + 2 + 2 + 38 + 4 + 298 + 8);
     }
 
     #[test]
     fn round_trip() {
         let s = sample();
         let blob = encode(&s, GUID);
-        assert_eq!(blob.len(), serialized_len(GUID.len()));
         assert_eq!(decode(&blob, GUID), Ok(s));
         let mut no_stop = s;
         no_stop.clock.stop_ticks = None;
         assert_eq!(decode(&encode(&no_stop, GUID), GUID), Ok(no_stop));
+    }
+
+    /// Every parameter, input and state output of the variable table
+    /// travels in a blob: the layout is the table's.
+    #[test]
+    fn every_variable_of_the_table_round_trips() {
+        let mut s = sample();
+        // Parameters are checked only once initialization has ended.
+        s.lifecycle = Lifecycle::Instantiated;
+        for (vr, v) in VARIABLES.iter().enumerate() {
+            let value = vr as f64 + 0.25;
+            match v.access {
+                Access::RealParameter(_, _, set) => set(&mut s.params, value),
+                Access::RealInput(_, _, set) => set(&mut s.inputs, value),
+                Access::StateOutput(_, set) => set(&mut s.model_state, value),
+                Access::EnumParameter(_, t, _, set) => {
+                    assert!(set(&mut s.params, t.items[t.items.len() - 1].1));
+                }
+                _ => {}
+            }
+        }
+        assert_eq!(decode(&encode(&s, GUID), GUID), Ok(s));
     }
 
     #[test]
@@ -587,14 +537,10 @@ mod tests {
         }
     }
 
-    fn payload_offset() -> usize {
-        12 + GUID.len() + 4
-    }
-
     #[test]
     fn invalid_values_are_rejected() {
         let blob = encode(&sample(), GUID);
-        let p = payload_offset();
+        let p = payload_offset(GUID.len());
         let mut lifecycle = blob.clone();
         lifecycle[p] = 42;
         assert!(decode(&lifecycle, GUID).unwrap_err().contains("lifecycle"));

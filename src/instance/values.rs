@@ -7,7 +7,7 @@
 //! before applying any, so a refused call changes nothing.
 
 use crate::model::Inputs;
-use crate::variables::{self, Access, Variable, VARIABLES};
+use crate::variables::{self, names, Access, Variable, VARIABLES};
 
 use super::outputs::OutputCache;
 use super::{Arg, BadArgument, Category, Function, Instance, Lifecycle, Status};
@@ -55,7 +55,10 @@ fn with_article(type_name: &str) -> String {
 fn is_real(a: &Access) -> bool {
     matches!(
         a,
-        Access::RealParameter(..) | Access::RealInput(..) | Access::RealOutput(..)
+        Access::RealParameter(..)
+            | Access::RealInput(..)
+            | Access::RealOutput(..)
+            | Access::StateOutput(..)
     )
 }
 
@@ -186,8 +189,8 @@ impl Instance {
 fn read_real(vr: u32, inst: &Instance) -> Option<f64> {
     let model = &inst.model;
     match variables::variable(vr)?.access {
-        Access::RealParameter(get, _) => Some(get(model.params())),
-        Access::RealInput(get, _) => Some(get(&model.inputs)),
+        Access::RealParameter(_, get, _) => Some(get(model.params())),
+        Access::RealInput(_, get, _) => Some(get(&model.inputs)),
         _ => None,
     }
 }
@@ -197,7 +200,7 @@ fn read_real(vr: u32, inst: &Instance) -> Option<f64> {
 fn read_enumeration(vr: u32, inst: &Instance) -> Option<i32> {
     let model = &inst.model;
     match variables::variable(vr)?.access {
-        Access::EnumParameter(_, get, _) => Some(get(model.params())),
+        Access::EnumParameter(_, _, get, _) => Some(get(model.params())),
         _ => None,
     }
 }
@@ -366,15 +369,16 @@ impl Instance {
                         )
                     };
                     match v.access {
-                        Access::RealParameter(_, set) => {
+                        Access::RealParameter(_, _, set) => {
                             inst.check_parameter_settable(vr, v)?;
                             if !value.is_finite() {
                                 return Err(refused(format!("must be finite, got {value}")));
                             }
                             set(params.get_or_insert(*inst.model.params()), value);
                         }
-                        Access::RealInput(_, set) => {
-                            Inputs::check(v.name, value).map_err(|e| refused(e.rule))?;
+                        Access::RealInput(field, _, set) => {
+                            Inputs::check(field, value)
+                                .map_err(|e| refused(names::input_rule(&e)))?;
                             set(&mut inputs, value);
                         }
                         _ => return Err(Self::not_settable(vr, v)),
@@ -399,7 +403,7 @@ impl Instance {
                 let mut params = *inst.model.params();
                 for (&vr, &value) in vrs.iter().zip(values) {
                     let v = variable(vr, "an Integer or Enumeration", is_integer)?;
-                    let Access::EnumParameter(t, _, set) = v.access else {
+                    let Access::EnumParameter(_, t, _, set) = v.access else {
                         return Err(Self::not_settable(vr, v));
                     };
                     inst.check_parameter_settable(vr, v)?;

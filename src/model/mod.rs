@@ -4,6 +4,7 @@ pub mod accumulator;
 pub mod control;
 pub mod cycles;
 pub mod drivetrain;
+pub mod fields;
 pub mod memory;
 pub mod objective;
 pub mod params;
@@ -11,10 +12,12 @@ pub mod tables;
 pub mod vehicle;
 
 pub use accumulator::Accumulator;
-pub use control::ModelTables;
+pub use control::{ModelTables, Notice, TablesError};
 pub use drivetrain::{Decision, Drivetrain, Energies, Mode, OperatingPoint, State};
 pub use memory::{ControlMemory, Notices};
-pub use params::{ControlMode, Cycle, InputError, Inputs, ParamError, Params};
+pub use params::{
+    ControlMode, Cycle, InputError, InputField, Inputs, ParamError, ParamField, Params,
+};
 
 /// Parameters, inputs and state of one PHHS, with the step function.
 ///
@@ -86,9 +89,9 @@ impl Model {
 
     /// Checks that the parameters are consistent and the controller can
     /// run; decodes the DP tables the controller needs, if not yet done.
-    pub fn check(&self) -> Result<(), String> {
-        self.params().validate().map_err(|e| e.to_string())?;
-        self.tables.check()
+    pub fn check(&self) -> Result<(), ModelError> {
+        self.params().validate().map_err(ModelError::Parameter)?;
+        self.tables.check().map_err(ModelError::Tables)
     }
 
     /// The controller's decision at `time_s` for the current state and inputs.
@@ -112,7 +115,7 @@ impl Model {
     /// Advances the model from `time_s` (time since the start of the run)
     /// by `duration_s` with the current inputs. Returns the notices the
     /// controller raised for the first time in this step, for the log (see
-    /// [`Model::notice_message`]); each notice is raised once per run, the
+    /// [`Model::notice`]); each notice is raised once per run, the
     /// record of it is part of `state`.
     pub fn step(&mut self, time_s: f64, duration_s: f64) -> Notices {
         control::advance(
@@ -125,8 +128,28 @@ impl Model {
         )
     }
 
-    /// The log message of one notice returned by [`Model::step`].
-    pub fn notice_message(&self, notice: Notices) -> String {
-        control::notice_message(notice, self.params(), &self.state.control, &self.tables)
+    /// What the message of one notice returned by [`Model::step`] says.
+    pub fn notice(&self, notice: Notices) -> Notice {
+        control::notice(notice, self.params(), &self.state.control, &self.tables)
     }
 }
+
+/// Why a model cannot run.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ModelError {
+    /// A parameter breaks one of the rules.
+    Parameter(ParamError),
+    /// The DP tables the control mode needs are unusable.
+    Tables(TablesError),
+}
+
+impl std::fmt::Display for ModelError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ModelError::Parameter(e) => e.fmt(f),
+            ModelError::Tables(e) => e.fmt(f),
+        }
+    }
+}
+
+impl std::error::Error for ModelError {}

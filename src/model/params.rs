@@ -1,8 +1,15 @@
-//! Parameters and inputs of the PHHS model, their defaults (design card,
-//! section 6) and their validation rules (section 5).
+//! Parameters and inputs of the PHHS model, each declared once with its
+//! default and the values the model accepts (docs/model.md, "Parameters"),
+//! and the rules between parameters, all in one place: [`CROSS_RULES`].
+//!
+//! The errors name fields as the model does ([`ParamField`],
+//! [`InputField`]); the FMU gives them its variable names through the
+//! variable table.
 
 use std::f64::consts::PI;
 use std::fmt;
+
+use super::fields::{plain_data, AsNumber, FieldNames, Names, OutOfRange, Range, Spec};
 
 /// Revolutions per minute to radians per second.
 pub const RPM_TO_RAD_PER_S: f64 = 2.0 * PI / 60.0;
@@ -32,21 +39,12 @@ impl ControlMode {
         Self::ALL.into_iter().find(|m| *m as i32 == value)
     }
 
-    pub fn name(self) -> &'static str {
+    pub const fn name(self) -> &'static str {
         match self {
             ControlMode::Fixed => "fixed",
             ControlMode::DpSchedule => "dpSchedule",
             ControlMode::DpPolicy => "dpPolicy",
             ControlMode::External => "external",
-        }
-    }
-
-    pub fn description(self) -> &'static str {
-        match self {
-            ControlMode::Fixed => "fixed displacement and ratio (the paper's rule without DP)",
-            ControlMode::DpSchedule => "DP optimum of the baked cycle, closed loop in the state",
-            ControlMode::DpPolicy => "cycle-independent DP-derived state-feedback policy",
-            ControlMode::External => "displacement and ratio from the command inputs",
         }
     }
 }
@@ -65,188 +63,228 @@ impl Cycle {
         Self::ALL.into_iter().find(|c| *c as i32 == value)
     }
 
-    pub fn name(self) -> &'static str {
+    pub const fn name(self) -> &'static str {
         match self {
             Cycle::Udds => "udds",
             Cycle::Jp1015 => "jp1015",
         }
     }
+}
 
-    pub fn description(self) -> &'static str {
-        match self {
-            Cycle::Udds => "US EPA Urban Dynamometer Driving Schedule",
-            Cycle::Jp1015 => "Japanese 10-15 mode",
-        }
+impl AsNumber for ControlMode {
+    fn as_number(&self) -> Option<f64> {
+        None
     }
 }
 
-/// All parameters, in SI units.
+impl AsNumber for Cycle {
+    fn as_number(&self) -> Option<f64> {
+        None
+    }
+}
+
+plain_data! {
+    /// All parameters, in SI units; the defaults are the vehicle case of
+    /// docs/model.md, "Parameters".
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    pub struct Params, fields ParamField {
+        control_mode: ControlMode = ControlMode::Fixed, Spec::CHOICE;
+        control_cycle: Cycle = Cycle::Udds, Spec::CHOICE;
+        fixed_displacement_m3_per_rev: f64 = 0.035e-3, Spec::at_least(0.0);
+        fixed_ratio: f64 = 2.5, Spec::positive();
+        ratio_low: f64 = 2.5, Spec::positive().in_dp_tables();
+        ratio_high: f64 = 5.0, Spec::positive().in_dp_tables();
+        /// The clutch stays open at or below this vehicle speed.
+        min_speed_mps: f64 = 0.5, Spec::at_least(0.0).in_dp_tables();
+        vehicle_mass_kg: f64 = 3600.0, Spec::positive().in_dp_tables();
+        tire_radius_m: f64 = 0.36, Spec::positive().in_dp_tables();
+        /// Transmission ratio `i0`.
+        transmission_ratio: f64 = 1.0, Spec::positive().in_dp_tables();
+        /// Final drive ratio `ig`.
+        final_drive_ratio: f64 = 3.0, Spec::positive().in_dp_tables();
+        max_displacement_m3_per_rev: f64 = 0.05e-3, Spec::positive().in_dp_tables();
+        rated_speed_rad_per_s: f64 = 4000.0 * RPM_TO_RAD_PER_S, Spec::positive().in_dp_tables();
+        /// Mechanical efficiency of the pump/motor.
+        pump_efficiency: f64 = 0.95, Spec::positive().up_to(1.0).in_dp_tables();
+        /// Leakage flow per unit pressure, `Q_leak = k * p`.
+        leakage_m3_per_s_per_pa: f64 = 0.0, Spec::at_least(0.0).in_dp_tables();
+        precharge_pressure_pa: f64 = 5e6, Spec::positive().in_dp_tables();
+        precharge_volume_m3: f64 = 0.025, Spec::positive().in_dp_tables();
+        min_pressure_pa: f64 = 5.6e6, Spec::FINITE.in_dp_tables();
+        max_pressure_pa: f64 = 31.5e6, Spec::FINITE.in_dp_tables();
+        polytropic_exponent: f64 = 1.4, Spec::at_least(1.0).in_dp_tables();
+        /// The tables cover every state, so they do not depend on where it starts.
+        initial_pressure_pa: f64 = 5.6e6, Spec::FINITE;
+    }
+}
+
+/// How one parameter must relate to others.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Params {
-    pub control_mode: ControlMode,
-    pub control_cycle: Cycle,
-    pub fixed_displacement_m3_per_rev: f64,
-    pub fixed_ratio: f64,
-    pub ratio_low: f64,
-    pub ratio_high: f64,
-    /// The clutch stays open at or below this vehicle speed.
-    pub min_speed_mps: f64,
-    pub vehicle_mass_kg: f64,
-    pub tire_radius_m: f64,
-    /// Transmission ratio `i0`.
-    pub transmission_ratio: f64,
-    /// Final drive ratio `ig`.
-    pub final_drive_ratio: f64,
-    pub max_displacement_m3_per_rev: f64,
-    pub rated_speed_rad_per_s: f64,
-    /// Mechanical efficiency of the pump/motor.
-    pub pump_efficiency: f64,
-    /// Leakage flow per unit pressure, `Q_leak = k * p`.
-    pub leakage_m3_per_s_per_pa: f64,
-    pub precharge_pressure_pa: f64,
-    pub precharge_volume_m3: f64,
-    pub min_pressure_pa: f64,
-    pub max_pressure_pa: f64,
-    pub polytropic_exponent: f64,
-    pub initial_pressure_pa: f64,
+pub enum Relation {
+    AtLeast(ParamField),
+    Above(ParamField),
+    AtMost(ParamField),
+    /// Within the closed interval from the first to the second.
+    Within(ParamField, ParamField),
 }
 
-impl Default for Params {
-    /// The vehicle case of the design card (section 6).
-    fn default() -> Self {
-        Params {
-            control_mode: ControlMode::Fixed,
-            control_cycle: Cycle::Udds,
-            fixed_displacement_m3_per_rev: 0.035e-3,
-            fixed_ratio: 2.5,
-            ratio_low: 2.5,
-            ratio_high: 5.0,
-            min_speed_mps: 0.5,
-            vehicle_mass_kg: 3600.0,
-            tire_radius_m: 0.36,
-            transmission_ratio: 1.0,
-            final_drive_ratio: 3.0,
-            max_displacement_m3_per_rev: 0.05e-3,
-            rated_speed_rad_per_s: 4000.0 * RPM_TO_RAD_PER_S,
-            pump_efficiency: 0.95,
-            leakage_m3_per_s_per_pa: 0.0,
-            precharge_pressure_pa: 5e6,
-            precharge_volume_m3: 0.025,
-            min_pressure_pa: 5.6e6,
-            max_pressure_pa: 31.5e6,
-            polytropic_exponent: 1.4,
-            initial_pressure_pa: 5.6e6,
+/// A rule between parameters: `field` must stand in `relation`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CrossRule {
+    pub field: ParamField,
+    pub relation: Relation,
+}
+
+/// Every rule between parameters, in the order they are checked (after each
+/// parameter's own range).
+pub const CROSS_RULES: &[CrossRule] = &[
+    CrossRule {
+        field: ParamField::min_pressure_pa,
+        relation: Relation::AtLeast(ParamField::precharge_pressure_pa),
+    },
+    CrossRule {
+        field: ParamField::max_pressure_pa,
+        relation: Relation::Above(ParamField::min_pressure_pa),
+    },
+    CrossRule {
+        field: ParamField::initial_pressure_pa,
+        relation: Relation::Within(ParamField::min_pressure_pa, ParamField::max_pressure_pa),
+    },
+];
+
+impl Relation {
+    /// The parameters `self` compares with.
+    fn others(self) -> [Option<ParamField>; 2] {
+        match self {
+            Relation::AtLeast(a) | Relation::Above(a) | Relation::AtMost(a) => [Some(a), None],
+            Relation::Within(a, b) => [Some(a), Some(b)],
+        }
+    }
+
+    /// Whether `value` stands in this relation to `others`.
+    fn holds(self, value: f64, others: [f64; 2]) -> bool {
+        let [a, b] = others;
+        match self {
+            Relation::AtLeast(_) => value >= a,
+            Relation::Above(_) => value > a,
+            Relation::AtMost(_) => value <= a,
+            Relation::Within(..) => value >= a && value <= b,
         }
     }
 }
 
-/// A parameter set that breaks one of the rules of the design card.
-#[derive(Clone, Debug, PartialEq)]
+/// Which rule a parameter breaks.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Broken {
+    /// Its own range.
+    Range(Range),
+    /// A rule between parameters, with the values of the others.
+    Relation(Relation, [f64; 2]),
+}
+
+/// A parameter set that breaks one of the rules.
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ParamError {
-    /// The FMI name of the offending parameter.
-    pub parameter: &'static str,
-    /// The rule it breaks, with the values involved.
-    pub rule: String,
+    pub field: ParamField,
+    pub value: f64,
+    pub broken: Broken,
+}
+
+impl ParamError {
+    /// What is wrong, with the parameters named by `names`:
+    /// `must be >= precharge_pressure_pa (5000000), got 4000000`.
+    pub fn rule(&self, names: &impl Names<ParamField>) -> String {
+        let (field, value) = (self.field, self.value);
+        let quantity = |f: ParamField, v: f64| names.quantity(f, v);
+        match self.broken {
+            Broken::Range(range) => OutOfRange {
+                field,
+                value,
+                range,
+            }
+            .rule(names),
+            Broken::Relation(relation, [a, b]) => {
+                let got = quantity(field, value);
+                match relation {
+                    Relation::AtLeast(other) => {
+                        format!(
+                            "must be >= {} ({}), got {got}",
+                            names.name(other),
+                            quantity(other, a)
+                        )
+                    }
+                    Relation::Above(other) => {
+                        format!(
+                            "must be > {} ({}), got {got}",
+                            names.name(other),
+                            quantity(other, a)
+                        )
+                    }
+                    Relation::AtMost(other) => {
+                        format!(
+                            "must be <= {} ({}), got {got}",
+                            names.name(other),
+                            quantity(other, a)
+                        )
+                    }
+                    Relation::Within(low, high) => format!(
+                        "must lie in [{}, {}] = [{a}, {}], got {got}",
+                        names.name(low),
+                        names.name(high),
+                        quantity(high, b)
+                    ),
+                }
+            }
+        }
+    }
+
+    /// The whole message, with the parameters named by `names`.
+    pub fn describe(&self, names: &impl Names<ParamField>) -> String {
+        format!("parameter {}: {}", names.name(self.field), self.rule(names))
+    }
 }
 
 impl fmt::Display for ParamError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "parameter {}: {}", self.parameter, self.rule)
+        f.write_str(&self.describe(&FieldNames))
     }
 }
 
 impl std::error::Error for ParamError {}
 
-fn require(
-    ok: bool,
-    parameter: &'static str,
-    rule: impl FnOnce() -> String,
-) -> Result<(), ParamError> {
-    if ok {
-        Ok(())
-    } else {
-        Err(ParamError {
-            parameter,
-            rule: rule(),
-        })
-    }
-}
-
 impl Params {
-    /// Checks every rule of the design card; the first broken one is returned.
+    /// Checks every rule: each parameter's own range, then
+    /// [`CROSS_RULES`]; the first broken one is returned.
     pub fn validate(&self) -> Result<(), ParamError> {
-        let positive: [(&'static str, f64); 10] = [
-            ("control.ratioLow", self.ratio_low),
-            ("control.ratioHigh", self.ratio_high),
-            ("control.fixedRatio", self.fixed_ratio),
-            ("vehicle.mass", self.vehicle_mass_kg),
-            ("vehicle.tireRadius", self.tire_radius_m),
-            ("vehicle.transmissionRatio", self.transmission_ratio),
-            ("vehicle.finalDriveRatio", self.final_drive_ratio),
-            ("pump.maxDisplacement", self.max_displacement_m3_per_rev),
-            ("pump.ratedSpeed", self.rated_speed_rad_per_s),
-            ("accumulator.prechargeVolume", self.precharge_volume_m3),
-        ];
-        for (name, value) in positive {
-            require(value.is_finite() && value > 0.0, name, || {
-                format!("must be finite and > 0, got {value}")
-            })?;
+        if let Some(e) = self.first_out_of_range() {
+            return Err(ParamError {
+                field: e.field,
+                value: e.value,
+                broken: Broken::Range(e.range),
+            });
         }
-        let (p0, pmin, pmax, pinit) = (
-            self.precharge_pressure_pa,
-            self.min_pressure_pa,
-            self.max_pressure_pa,
-            self.initial_pressure_pa,
-        );
-        require(
-            p0.is_finite() && p0 > 0.0,
-            "accumulator.prechargePressure",
-            || format!("must be finite and > 0, got {p0} Pa"),
-        )?;
-        require(
-            pmin.is_finite() && pmin >= p0,
-            "accumulator.minPressure",
-            || format!("must be >= accumulator.prechargePressure ({p0} Pa), got {pmin} Pa"),
-        )?;
-        require(
-            pmax.is_finite() && pmax > pmin,
-            "accumulator.maxPressure",
-            || format!("must be > accumulator.minPressure ({pmin} Pa), got {pmax} Pa"),
-        )?;
-        require(
-            pinit.is_finite() && pinit >= pmin && pinit <= pmax,
-            "accumulator.initialPressure",
-            || {
-                format!("must lie in [accumulator.minPressure, accumulator.maxPressure] = [{pmin}, {pmax}] Pa, got {pinit} Pa")
-            },
-        )?;
-        let n = self.polytropic_exponent;
-        require(
-            n.is_finite() && n >= 1.0,
-            "accumulator.polytropicExponent",
-            || format!("must be >= 1, got {n}"),
-        )?;
-        let eta = self.pump_efficiency;
-        require(
-            eta.is_finite() && eta > 0.0 && eta <= 1.0,
-            "pump.efficiency",
-            || format!("must lie in (0, 1], got {eta}"),
-        )?;
-        let k = self.leakage_m3_per_s_per_pa;
-        require(k.is_finite() && k >= 0.0, "pump.leakage", || {
-            format!("must be finite and >= 0, got {k}")
-        })?;
-        let q = self.fixed_displacement_m3_per_rev;
-        require(
-            q.is_finite() && q >= 0.0,
-            "control.fixedDisplacement",
-            || format!("must be finite and >= 0, got {q} m3/rev"),
-        )?;
-        let umin = self.min_speed_mps;
-        require(umin.is_finite() && umin >= 0.0, "control.minSpeed", || {
-            format!("must be finite and >= 0, got {umin} m/s")
-        })?;
+        let number = |field: ParamField| self.number(field).unwrap_or(f64::NAN);
+        for rule in CROSS_RULES {
+            let value = number(rule.field);
+            let others = rule.relation.others().map(|o| o.map_or(f64::NAN, number));
+            if !rule.relation.holds(value, others) {
+                return Err(ParamError {
+                    field: rule.field,
+                    value,
+                    broken: Broken::Relation(rule.relation, others),
+                });
+            }
+        }
         Ok(())
+    }
+
+    /// The parameters the baked DP tables depend on, with their values, in
+    /// field order.
+    pub fn dp_table_values(&self) -> impl Iterator<Item = (ParamField, f64)> + '_ {
+        ParamField::ALL
+            .iter()
+            .filter(|f| f.spec().in_dp_tables)
+            .filter_map(|&f| Some((f, self.number(f)?)))
     }
 
     /// Pump shaft speed per unit vehicle speed at coupler ratio `ratio`
@@ -256,59 +294,53 @@ impl Params {
     }
 }
 
-/// The inputs, held constant over a communication step.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Inputs {
-    pub speed_mps: f64,
-    /// Wheel torque demand, > 0 traction, < 0 braking.
-    pub torque_demand_nm: f64,
-    pub displacement_command_m3_per_rev: f64,
-    pub ratio_command: f64,
-}
-
-impl Default for Inputs {
-    fn default() -> Self {
-        Inputs {
-            speed_mps: 0.0,
-            torque_demand_nm: 0.0,
-            displacement_command_m3_per_rev: 0.0,
-            ratio_command: 2.5,
-        }
+plain_data! {
+    /// The inputs, held constant over a communication step.
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    pub struct Inputs, fields InputField {
+        speed_mps: f64 = 0.0, Spec::at_least(0.0).because("the model drives forwards");
+        /// Wheel torque demand, > 0 traction, < 0 braking.
+        torque_demand_nm: f64 = 0.0, Spec::FINITE;
+        displacement_command_m3_per_rev: f64 = 0.0, Spec::at_least(0.0);
+        ratio_command: f64 = 2.5, Spec::positive();
     }
 }
 
 /// An input value that the model cannot accept.
-#[derive(Clone, Debug, PartialEq)]
-pub struct InputError {
-    pub input: &'static str,
-    pub rule: String,
-}
+pub type InputError = OutOfRange<InputField>;
 
-impl fmt::Display for InputError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "input {}: {}", self.input, self.rule)
+impl OutOfRange<InputField> {
+    /// The whole message, with the inputs named by `names`.
+    pub fn describe(&self, names: &impl Names<InputField>) -> String {
+        format!("input {}: {}", names.name(self.field), self.rule(names))
     }
 }
 
-impl std::error::Error for InputError {}
+impl fmt::Display for OutOfRange<InputField> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.describe(&FieldNames))
+    }
+}
+
+impl std::error::Error for OutOfRange<InputField> {}
 
 impl Inputs {
     /// Checks one input value before it is applied.
-    pub fn check(input: &'static str, value: f64) -> Result<(), InputError> {
-        let fail = |rule: String| Err(InputError { input, rule });
-        if !value.is_finite() {
-            return fail(format!("must be finite, got {value}"));
-        }
-        match input {
-            "vehicle.speed" if value < 0.0 => fail(format!(
-                "must be >= 0 (the model drives forwards), got {value} m/s"
-            )),
-            "control.displacementCommand" if value < 0.0 => {
-                fail(format!("must be >= 0, got {value} m3/rev"))
-            }
-            "control.ratioCommand" if value <= 0.0 => fail(format!("must be > 0, got {value}")),
+    #[inline]
+    pub fn check(field: InputField, value: f64) -> Result<(), InputError> {
+        match field.spec().range {
+            Some(range) if !range.contains(value) => Err(OutOfRange {
+                field,
+                value,
+                range,
+            }),
             _ => Ok(()),
         }
+    }
+
+    /// Checks every input: the first out of its range.
+    pub fn check_all(&self) -> Result<(), InputError> {
+        self.first_out_of_range().map_or(Ok(()), Err)
     }
 }
 
@@ -319,6 +351,7 @@ mod tests {
     #[test]
     fn defaults_are_valid() {
         Params::default().validate().unwrap();
+        Inputs::default().check_all().unwrap();
     }
 
     #[test]
@@ -332,54 +365,132 @@ mod tests {
 
     #[test]
     fn rules_name_the_parameter() {
-        let cases: [(Params, &str); 5] = [
+        let cases: [(Params, ParamField); 5] = [
             (
                 Params {
                     min_pressure_pa: 4e6,
                     ..Params::default()
                 },
-                "accumulator.minPressure",
+                ParamField::min_pressure_pa,
             ),
             (
                 Params {
                     max_pressure_pa: 5.6e6,
                     ..Params::default()
                 },
-                "accumulator.maxPressure",
+                ParamField::max_pressure_pa,
             ),
             (
                 Params {
                     initial_pressure_pa: 40e6,
                     ..Params::default()
                 },
-                "accumulator.initialPressure",
+                ParamField::initial_pressure_pa,
             ),
             (
                 Params {
                     pump_efficiency: 1.2,
                     ..Params::default()
                 },
-                "pump.efficiency",
+                ParamField::pump_efficiency,
             ),
             (
                 Params {
                     polytropic_exponent: 0.9,
                     ..Params::default()
                 },
-                "accumulator.polytropicExponent",
+                ParamField::polytropic_exponent,
             ),
         ];
-        for (params, name) in cases {
-            assert_eq!(params.validate().unwrap_err().parameter, name);
+        for (params, field) in cases {
+            assert_eq!(params.validate().unwrap_err().field, field);
+        }
+    }
+
+    #[test]
+    fn errors_speak_the_model_s_names() {
+        let p = Params {
+            min_pressure_pa: 4e6,
+            ..Params::default()
+        };
+        assert_eq!(
+            p.validate().unwrap_err().to_string(),
+            "parameter min_pressure_pa: must be >= precharge_pressure_pa (5000000), got 4000000"
+        );
+        let p = Params {
+            initial_pressure_pa: 40e6,
+            ..Params::default()
+        };
+        assert_eq!(
+            p.validate().unwrap_err().to_string(),
+            "parameter initial_pressure_pa: must lie in [min_pressure_pa, max_pressure_pa] = \
+             [5600000, 31500000], got 40000000"
+        );
+        let p = Params {
+            vehicle_mass_kg: 0.0,
+            ..Params::default()
+        };
+        assert_eq!(
+            p.validate().unwrap_err().to_string(),
+            "parameter vehicle_mass_kg: must be > 0, got 0"
+        );
+    }
+
+    #[test]
+    fn every_cross_rule_breaks_on_its_own() {
+        for rule in CROSS_RULES {
+            let mut p = Params::default();
+            // Just beyond the first parameter it is compared with.
+            let [other, _] = rule.relation.others();
+            let limit = p.number(other.unwrap()).unwrap();
+            let value = match rule.relation {
+                Relation::AtLeast(_) | Relation::Above(_) | Relation::Within(..) => limit * 0.9,
+                Relation::AtMost(_) => limit * 1.1,
+            };
+            let field = rule.field;
+            set_number(&mut p, field, value);
+            assert_eq!(p.validate().unwrap_err().field, field, "{rule:?}");
+        }
+    }
+
+    fn set_number(p: &mut Params, field: ParamField, value: f64) {
+        match field {
+            ParamField::min_pressure_pa => p.min_pressure_pa = value,
+            ParamField::max_pressure_pa => p.max_pressure_pa = value,
+            ParamField::initial_pressure_pa => p.initial_pressure_pa = value,
+            other => panic!("no setter for {other:?} in this test"),
+        }
+    }
+
+    #[test]
+    fn the_dp_tables_depend_on_the_physics_but_not_on_the_start() {
+        let fields: Vec<ParamField> = Params::default()
+            .dp_table_values()
+            .map(|(f, _)| f)
+            .collect();
+        assert_eq!(fields.len(), 16);
+        assert!(fields.contains(&ParamField::pump_efficiency));
+        for independent in [
+            ParamField::control_mode,
+            ParamField::fixed_displacement_m3_per_rev,
+            ParamField::initial_pressure_pa,
+        ] {
+            assert!(!fields.contains(&independent), "{independent:?}");
         }
     }
 
     #[test]
     fn inputs_reject_nan_and_negative_speed() {
-        assert!(Inputs::check("vehicle.speed", f64::NAN).is_err());
-        assert!(Inputs::check("vehicle.speed", -1.0).is_err());
-        assert!(Inputs::check("vehicle.torqueDemand", -500.0).is_ok());
-        assert!(Inputs::check("vehicle.torqueDemand", f64::INFINITY).is_err());
-        assert!(Inputs::check("control.ratioCommand", 0.0).is_err());
+        assert!(Inputs::check(InputField::speed_mps, f64::NAN).is_err());
+        assert!(Inputs::check(InputField::speed_mps, -1.0).is_err());
+        assert!(Inputs::check(InputField::torque_demand_nm, -500.0).is_ok());
+        assert!(Inputs::check(InputField::torque_demand_nm, f64::INFINITY).is_err());
+        assert!(Inputs::check(InputField::ratio_command, 0.0).is_err());
+        assert_eq!(
+            Inputs::check(InputField::speed_mps, -3.0)
+                .unwrap_err()
+                .to_string(),
+            "input speed_mps: must be >= 0 (the model drives forwards), got -3"
+        );
     }
 }

@@ -503,13 +503,13 @@ impl Expected {
         for (i, v) in VARIABLES.iter().enumerate() {
             let vr = i as ValueReference;
             match v.access {
-                Access::RealParameter(get, _) => {
+                Access::RealParameter(_, get, _) => {
                     reals.insert(vr, get(&params));
                 }
-                Access::RealInput(get, _) => {
+                Access::RealInput(_, get, _) => {
                     reals.insert(vr, get(&inputs));
                 }
-                Access::EnumParameter(_, get, _) => {
+                Access::EnumParameter(_, _, get, _) => {
                     enums.insert(vr, get(&params));
                 }
                 _ => {}

@@ -125,10 +125,13 @@ impl ModelTables {
     }
 
     /// Decodes the tables if not yet done; the reason when they are unusable.
-    pub fn check(&self) -> Result<(), String> {
+    pub fn check(&self) -> Result<(), TablesError> {
         match self.decoded() {
             Ok(_) => Ok(()),
-            Err(e) => Err(format!("control.mode = {}: {e}", self.need.mode().name())),
+            Err(reason) => Err(TablesError {
+                mode: self.need.mode(),
+                reason: reason.clone(),
+            }),
         }
     }
 
@@ -186,9 +189,26 @@ impl fmt::Debug for ModelTables {
     }
 }
 
+/// The tables a control mode needs are unusable.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TablesError {
+    pub mode: ControlMode,
+    /// What is wrong with them, e.g. `the baked udds schedule is unusable:
+    /// table truncated at byte 1000`.
+    pub reason: String,
+}
+
+impl fmt::Display for TablesError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "control mode {}: {}", self.mode.name(), self.reason)
+    }
+}
+
+impl std::error::Error for TablesError {}
+
 /// Whether the tables `mode` needs are baked into this build and usable (for
 /// `dpSchedule`, those of every cycle). Decodes them and drops them again.
-pub fn check_available(mode: ControlMode) -> Result<(), String> {
+pub fn check_available(mode: ControlMode) -> Result<(), TablesError> {
     let found = match mode {
         ControlMode::DpSchedule => Cycle::ALL
             .iter()
@@ -196,13 +216,14 @@ pub fn check_available(mode: ControlMode) -> Result<(), String> {
         ControlMode::DpPolicy => baked_policy().map(|_| ()),
         ControlMode::Fixed | ControlMode::External => Ok(()),
     };
-    found.map_err(|e| format!("control.mode = {}: {e}", mode.name()))
+    found.map_err(|reason| TablesError { mode, reason })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::{Decision, Inputs, Model};
+    use crate::model::{Decision, Inputs, Model, ModelError};
+    use crate::variables::names;
 
     fn params(mode: ControlMode, cycle: Cycle) -> Params {
         Params {
@@ -282,7 +303,9 @@ mod tests {
         let damaged = [&bytes[..bytes.len() / 2], &bytes[1..], &[0u8; 64][..]];
         for bad in damaged {
             let tables = ModelTables::decoded_from(&udds, bad);
-            let message = tables.check().unwrap_err();
+            let error = tables.check().unwrap_err();
+            assert_eq!(error.mode, ControlMode::DpSchedule);
+            let message = names::tables_error(&error);
             assert!(
                 message.starts_with(
                     "control.mode = dpSchedule: the baked udds schedule is unusable: "
@@ -291,7 +314,7 @@ mod tests {
             );
             let mut model = Model::new(udds);
             model.replace_tables(tables);
-            assert_eq!(model.check(), Err(message));
+            assert_eq!(model.check(), Err(ModelError::Tables(error)));
             model.inputs = Inputs {
                 speed_mps: 10.0,
                 torque_demand_nm: -1500.0,
@@ -305,9 +328,10 @@ mod tests {
 
         let policy = params(ControlMode::DpPolicy, Cycle::Udds);
         let bytes = baked_policy_bytes();
-        let message = ModelTables::decoded_from(&policy, &bytes[..bytes.len() - 1])
+        let error = ModelTables::decoded_from(&policy, &bytes[..bytes.len() - 1])
             .check()
             .unwrap_err();
+        let message = names::tables_error(&error);
         assert!(
             message.starts_with("control.mode = dpPolicy: the baked policy is unusable: "),
             "{message}"

@@ -14,10 +14,10 @@ pub mod schedule;
 mod decoded;
 
 pub use super::memory::{ControlMemory, Notices};
-pub use decoded::{baked_policy, baked_schedule, check_available, ModelTables};
+pub use decoded::{baked_policy, baked_schedule, check_available, ModelTables, TablesError};
 
 use super::drivetrain::{Decision, Drivetrain, State};
-use super::params::{ControlMode, Inputs, Params};
+use super::params::{ControlMode, Cycle, Inputs, ParamField, Params};
 
 /// The decision for a step starting at `time_s` from `state` (without
 /// latching anything: see [`advance`]). `tables` are the model's, for the
@@ -68,29 +68,6 @@ pub fn advance(
             Notices::NONE
         }
     }
-}
-
-/// The FMU parameters the tables depend on, by FMI name. The initial
-/// pressure is not among them: the tables cover every state.
-pub fn table_parameters(p: &Params) -> Vec<(&'static str, f64)> {
-    vec![
-        ("control.ratioLow", p.ratio_low),
-        ("control.ratioHigh", p.ratio_high),
-        ("control.minSpeed", p.min_speed_mps),
-        ("vehicle.mass", p.vehicle_mass_kg),
-        ("vehicle.tireRadius", p.tire_radius_m),
-        ("vehicle.transmissionRatio", p.transmission_ratio),
-        ("vehicle.finalDriveRatio", p.final_drive_ratio),
-        ("pump.maxDisplacement", p.max_displacement_m3_per_rev),
-        ("pump.ratedSpeed", p.rated_speed_rad_per_s),
-        ("pump.efficiency", p.pump_efficiency),
-        ("pump.leakage", p.leakage_m3_per_s_per_pa),
-        ("accumulator.prechargePressure", p.precharge_pressure_pa),
-        ("accumulator.prechargeVolume", p.precharge_volume_m3),
-        ("accumulator.minPressure", p.min_pressure_pa),
-        ("accumulator.maxPressure", p.max_pressure_pa),
-        ("accumulator.polytropicExponent", p.polytropic_exponent),
-    ]
 }
 
 pub fn schedule_decision(
@@ -151,44 +128,74 @@ pub fn policy_step(
     }
 }
 
-/// The log message of one raised notice.
-pub fn notice_message(
+/// A raised notice with what its message needs, in the model's terms (the
+/// FMU words it with its variable names).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Notice {
+    /// The mode that raised it.
+    pub mode: ControlMode,
+    pub detail: NoticeDetail,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum NoticeDetail {
+    /// `dpSchedule`: the vehicle speed departed from the baked cycle.
+    DepartedFromCycle {
+        cycle: Cycle,
+        time_s: f64,
+        speed_mps: f64,
+        cycle_speed_mps: f64,
+    },
+    /// A parameter the tables depend on differs from the value they were
+    /// computed with: the first such one, when the tables are at hand.
+    ParametersDiffer(Option<Mismatch>),
+    /// `dpSchedule`: the run went on past the end of the baked cycle, which
+    /// ends at `end_s`.
+    PastEndOfCycle { cycle: Cycle, end_s: f64 },
+    /// Notice bits this build does not know.
+    Unknown(u8),
+}
+
+/// A parameter whose value differs from the one the DP tables were
+/// computed with.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Mismatch {
+    pub field: ParamField,
+    pub value: f64,
+    pub baked: f64,
+}
+
+/// What the message of the raised notice `notice` says.
+pub fn notice(
     notice: Notices,
     params: &Params,
     memory: &ControlMemory,
     tables: &ModelTables,
-) -> String {
-    let mode = params.control_mode.name();
-    let cycle = params.control_cycle.name();
-    if notice == Notices::DEPARTED_FROM_CYCLE {
-        format!(
-            "control.mode = {mode}: at t = {:.3} s the vehicle speed {:.3} m/s departs from the baked \
-             {cycle} cycle ({:.3} m/s); the schedule stays closed-loop in the accumulator state but \
-             is no longer the optimum for this run",
-            memory.departure_time_s, memory.departure_speed_mps, memory.departure_cycle_speed_mps
-        )
+) -> Notice {
+    let cycle = params.control_cycle;
+    let detail = if notice == Notices::DEPARTED_FROM_CYCLE {
+        NoticeDetail::DepartedFromCycle {
+            cycle,
+            time_s: memory.departure_time_s,
+            speed_mps: memory.departure_speed_mps,
+            cycle_speed_mps: memory.departure_cycle_speed_mps,
+        }
     } else if notice == Notices::PARAMETERS_DIFFER {
-        let mismatch = match params.control_mode {
+        NoticeDetail::ParametersDiffer(match params.control_mode {
             ControlMode::DpSchedule => tables.schedule().and_then(|s| s.parameter_mismatch(params)),
             ControlMode::DpPolicy => tables.policy().and_then(|p| p.parameter_mismatch(params)),
-            _ => None,
-        };
-        match mismatch {
-            Some((name, value, baked)) => format!(
-                "control.mode = {mode}: parameter {name} = {value} differs from {baked}, the value \
-                 the DP tables were computed with; their decisions are no longer optimal"
-            ),
-            None => format!("control.mode = {mode}: parameters differ from the DP tables'"),
-        }
+            ControlMode::Fixed | ControlMode::External => None,
+        })
     } else if notice == Notices::PAST_END_OF_CYCLE {
-        let end = tables
+        let end_s = tables
             .schedule()
             .map_or(0.0, |s| s.stage_count() as f64 * s.stage_s());
-        format!(
-            "control.mode = {mode}: the run goes on past the end of the baked {cycle} cycle \
-             ({end} s); the clutch stays open from there"
-        )
+        NoticeDetail::PastEndOfCycle { cycle, end_s }
     } else {
-        format!("control.mode = {mode}: notice {:#04x}", notice.bits())
+        NoticeDetail::Unknown(notice.bits())
+    };
+    Notice {
+        mode: params.control_mode,
+        detail,
     }
 }

@@ -10,7 +10,8 @@
 
 use super::grid::VolumeGrid;
 use super::lookahead::Judge;
-use super::schedule::first_mismatch;
+use super::schedule::{check_recorded_parameters, first_mismatch};
+use super::Mismatch;
 use crate::model::drivetrain::{Decision, Drivetrain, State};
 use crate::model::memory::Notices;
 use crate::model::params::{Inputs, Params};
@@ -33,6 +34,7 @@ impl Policy {
         {
             return Err("policy bins and grid disagree".to_string());
         }
+        check_recorded_parameters(&h.parameters)?;
         let grid = VolumeGrid::over(h.full_volume_m3, h.empty_volume_m3, h.grid_points as usize);
         Ok(Policy { table, grid })
     }
@@ -74,7 +76,7 @@ impl Policy {
         self.table.header.options[self.decide(drivetrain, state, inputs)]
     }
 
-    pub fn parameter_mismatch(&self, params: &Params) -> Option<(&'static str, f64, f64)> {
+    pub fn parameter_mismatch(&self, params: &Params) -> Option<Mismatch> {
         first_mismatch(&self.table.header.parameters, params)
     }
 }

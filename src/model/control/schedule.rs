@@ -11,7 +11,7 @@
 
 use super::grid::VolumeGrid;
 use super::lookahead::Judge;
-use super::table_parameters;
+use super::Mismatch;
 use crate::model::drivetrain::{Decision, Drivetrain, State};
 use crate::model::memory::Notices;
 use crate::model::params::{Inputs, Params};
@@ -36,6 +36,7 @@ impl Schedule {
         if table.boundary_speed_mps.len() != stages + 1 {
             return Err("schedule speeds and stages disagree".to_string());
         }
+        check_recorded_parameters(&table.header.parameters)?;
         let h = &table.header;
         let grid = VolumeGrid::over(h.full_volume_m3, h.empty_volume_m3, h.grid_points as usize);
         let mut next_block = vec![None; stages];
@@ -127,7 +128,7 @@ impl Schedule {
 
     /// The first parameter that differs from the value the table was
     /// computed with: `(name, value, table value)`.
-    pub fn parameter_mismatch(&self, params: &Params) -> Option<(&'static str, f64, f64)> {
+    pub fn parameter_mismatch(&self, params: &Params) -> Option<Mismatch> {
         first_mismatch(&self.table.header.parameters, params)
     }
 }
@@ -138,22 +139,35 @@ pub fn interpolate_block(grid: &VolumeGrid, block: &CostBlock, volume_m3: f64) -
     VolumeGrid::blend(block.value(cell), block.value(cell + 1), weight)
 }
 
-/// The first of `params`' table parameters whose value is not the one in
-/// `recorded`.
-pub fn first_mismatch(
-    recorded: &[(String, f64)],
-    params: &Params,
-) -> Option<(&'static str, f64, f64)> {
-    table_parameters(params)
-        .into_iter()
-        .find_map(|(name, value)| {
-            let baked = recorded.iter().find(|(n, _)| n == name).map(|(_, v)| *v);
-            match baked {
-                Some(b) if b == value => None,
-                Some(b) => Some((name, value, b)),
-                None => Some((name, value, f64::NAN)),
-            }
+/// The first parameter the tables depend on whose value is not the one
+/// `recorded` with the table. A table records them in the order of
+/// [`Params::dp_table_values`], which [`check_recorded_parameters`]
+/// confirms when it is decoded.
+pub fn first_mismatch(recorded: &[(String, f64)], params: &Params) -> Option<Mismatch> {
+    recorded
+        .iter()
+        .zip(params.dp_table_values())
+        .find_map(|((_, baked), (field, value))| {
+            (value != *baked).then_some(Mismatch {
+                field,
+                value,
+                baked: *baked,
+            })
         })
+}
+
+/// Whether a table records as many parameters as the tables of this build
+/// depend on.
+pub fn check_recorded_parameters(recorded: &[(String, f64)]) -> Result<(), String> {
+    let expected = Params::default().dp_table_values().count();
+    if recorded.len() == expected {
+        Ok(())
+    } else {
+        Err(format!(
+            "the table records {} parameters, the model's tables depend on {expected}",
+            recorded.len()
+        ))
+    }
 }
 
 /// Runs `duration_s` from `time_s` under `schedule`; returns the notices
