@@ -435,3 +435,93 @@ fn the_checker_finds_a_planted_circle() {
     assert_eq!(circle.first(), circle.last());
     assert_eq!(circle.len(), 3);
 }
+
+/// Every `.rs` file of the project's Rust code, with its text.
+fn rust_sources() -> Vec<(PathBuf, String)> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut files = Vec::new();
+    let mut pending: Vec<PathBuf> = [
+        "src",
+        "tests",
+        "benches",
+        "examples",
+        "fuzz/fuzz_targets",
+        "fmu-build/src",
+    ]
+    .iter()
+    .map(|d| root.join(d))
+    .collect();
+    while let Some(dir) = pending.pop() {
+        let Ok(entries) = fs::read_dir(&dir) else {
+            continue;
+        };
+        for entry in entries {
+            let path = entry.expect("folder entry").path();
+            if path.is_dir() {
+                pending.push(path);
+            } else if path.extension().is_some_and(|e| e == "rs") {
+                let text = fs::read_to_string(&path).expect("source file");
+                files.push((path, text));
+            }
+        }
+    }
+    files
+}
+
+/// Comments cite the project's own specification, `docs/model.md`, by the
+/// title of a section, never a document outside the repository.
+#[test]
+fn comments_cite_the_specification_in_the_repository() {
+    // Spelled in two pieces so that this file does not cite them itself.
+    let outside = [concat!("design", " card"), concat!("PHHS", ".md")];
+    let mut found = Vec::new();
+    for (path, text) in rust_sources() {
+        for (n, line) in text.lines().enumerate() {
+            if outside
+                .iter()
+                .any(|o| line.to_lowercase().contains(&o.to_lowercase()))
+            {
+                found.push(format!("{}:{}: {}", path.display(), n + 1, line.trim()));
+            }
+        }
+    }
+    assert!(
+        found.is_empty(),
+        "citations of documents outside the repository:\n{}",
+        found.join("\n")
+    );
+}
+
+/// Each `docs/model.md, "<title>"` in a comment names a section of it.
+#[test]
+fn citations_of_the_specification_name_its_sections() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let Ok(spec) = fs::read_to_string(root.join("docs/model.md")) else {
+        eprintln!("docs/model.md is not there yet: nothing to check the citations against");
+        return;
+    };
+    let titles: BTreeSet<&str> = spec
+        .lines()
+        .filter_map(|l| l.strip_prefix("## "))
+        .map(str::trim)
+        .collect();
+    let marker = "docs/model.md, \"";
+    let mut unknown = Vec::new();
+    for (path, text) in rust_sources() {
+        for (n, line) in text.lines().enumerate() {
+            let mut rest = line;
+            while let Some(at) = rest.find(marker) {
+                rest = &rest[at + marker.len()..];
+                let title = rest.split('"').next().unwrap_or("");
+                if !titles.contains(title) {
+                    unknown.push(format!("{}:{}: \"{title}\"", path.display(), n + 1));
+                }
+            }
+        }
+    }
+    assert!(
+        unknown.is_empty(),
+        "citations of sections docs/model.md does not have:\n{}",
+        unknown.join("\n")
+    );
+}

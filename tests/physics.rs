@@ -69,7 +69,8 @@ impl Closed {
         self.p.precharge_pressure_pa
             * (self.p.precharge_volume_m3 / v).powf(self.p.polytropic_exponent)
     }
-    /// Design card form of eq. 4: `(p V - p_min V_empty) / (n - 1)`.
+    /// Eq. 4 in the form of docs/model.md, "Accumulator":
+    /// `(p V - p_min V_empty) / (n - 1)`.
     fn energy(&self, v: f64) -> f64 {
         (self.pressure(v) * v - self.p.min_pressure_pa * self.v_empty)
             / (self.p.polytropic_exponent - 1.0)

@@ -39,7 +39,7 @@ const SCHEDULE_TOLERANCE: f64 = 5e-3;
 /// A controller the demo runs the FMU with.
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Strategy {
-    /// The paper's rule without DP (section 4.2).
+    /// The paper's rule without DP (docs/model.md, "Controller modes").
     Fixed,
     /// The baked DP optimum of the cycle, closed loop in the state.
     Schedule,

@@ -230,7 +230,8 @@ struct Report {
     /// The DP's own estimate of the optimum from the initial (empty) state.
     value_from_empty_j: f64,
     optimum: TotalsReport,
-    /// The design card's fixed rule (`control.fixedDisplacement` and
+    /// The fixed rule of docs/model.md, "Controller modes"
+    /// (`control.fixedDisplacement` and
     /// `control.fixedRatio` at their defaults).
     fixed_rule: TotalsReport,
     trajectory: Vec<StageReport>,

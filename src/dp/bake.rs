@@ -26,7 +26,8 @@ pub const TABLE_DIR: &str = "data/tables";
 pub const PREDICTIONS_FILE_NAME: &str = "predictions.json";
 /// Stage length of the baked tables.
 pub const BAKED_STAGE_S: f64 = 1.0;
-/// The objective of the baked tables (the design card's default).
+/// The objective of the baked tables (the default of
+/// docs/model.md, "Dynamic programming").
 pub const BAKED_OBJECTIVE: Objective = Objective::Reused;
 /// The training cycles of the policy are driven at these fractions of their
 /// speed too, so that the policy has seen a wider range of driving.

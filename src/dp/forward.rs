@@ -1,8 +1,8 @@
 //! Runs over a cycle: the DP forward pass, the schedule and policy as the FMU
 //! runs them, and the baselines they are compared with. Every run steps the
-//! model's own step function stage by stage and records what the design card
-//! asks of a solve (section 4): the decision, pressure and energies per
-//! stage, and the totals.
+//! model's own step function stage by stage and records what a solve reports
+//! (docs/model.md, "Dynamic programming"): the decision, pressure and
+//! energies per stage, and the totals.
 
 use super::backward::Solution;
 use super::problem::Problem;
@@ -208,7 +208,8 @@ pub fn constant_option(problem: &Problem, option: usize) -> Run {
     run_decisions(problem, |_| (Some(option), decision))
 }
 
-/// The paper's "without DP" rule for `cycle` (section 4.2): 0.035 L/rev at
+/// The paper's "without DP" rule for `cycle`
+/// (docs/model.md, "Controller modes"): 0.035 L/rev at
 /// ratio 2.5 on UDDS, 0.02 L/rev at 2.5 on 10-15.
 pub fn paper_fixed_decision(cycle: Cycle) -> Decision {
     let displacement = match cycle {

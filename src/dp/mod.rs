@@ -1,5 +1,5 @@
-//! The optimiser: dynamic programming over a known drive cycle (design
-//! card, section 4), on the FMU's own step function.
+//! The optimiser: dynamic programming over a known drive cycle
+//! (docs/model.md, "Dynamic programming"), on the FMU's own step function.
 
 pub mod backward;
 pub mod bake;

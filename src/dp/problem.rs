@@ -9,7 +9,8 @@ use crate::model::vehicle::{RoadLoad, Stage};
 use crate::model::{Decision, Drivetrain, Params};
 use crate::variables::names;
 
-/// Default number of gas-volume grid points (design card, section 4).
+/// Default number of gas-volume grid points
+/// (docs/model.md, "Dynamic programming").
 pub const DEFAULT_GRID_POINTS: usize = 1000;
 
 #[derive(Clone, Debug)]
@@ -27,8 +28,9 @@ pub struct Problem {
     pub grid: VolumeGrid,
 }
 
-/// The road-load model for `params`: the design card's vehicle, with the
-/// mass and tyre radius the FMU is parameterised with.
+/// The road-load model for `params`: the vehicle of
+/// docs/model.md, "Road load", with the mass and tyre radius the FMU is
+/// parameterised with.
 pub fn road_load(params: &Params) -> RoadLoad {
     RoadLoad {
         mass_kg: params.vehicle_mass_kg,
@@ -37,7 +39,8 @@ pub fn road_load(params: &Params) -> RoadLoad {
     }
 }
 
-/// The 41 options of the design card for `params`' two coupler ratios.
+/// The 41 options of the decision set
+/// (docs/model.md, "Dynamic programming") for `params`' two coupler ratios.
 pub fn dp_options(params: &Params) -> Vec<Decision> {
     options_for(
         &paper_displacements(),

@@ -120,7 +120,8 @@ mod tests {
             let eq4 = p1 * v1 / (n - 1.0) * ((p1 / p).powf((1.0 - n) / n) - 1.0);
             let e = acc.energy_at(acc.volume_at(p));
             assert!((e - eq4).abs() < 1e-9 * eq4, "{e} vs {eq4}");
-            // and the equivalent (pV - p_min V_empty)/(n-1) of the design card
+            // and the equivalent (pV - p_min V_empty)/(n-1) of
+            // docs/model.md, "Accumulator"
             let v = acc.volume_at(p);
             let pv = (p * v - p1 * v1) / (n - 1.0);
             assert!((e - pv).abs() < 1e-9 * pv);

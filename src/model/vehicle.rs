@@ -8,7 +8,7 @@ use super::params::Inputs;
 
 pub const GRAVITY_MPS2: f64 = 9.81;
 
-/// Road-load parameters (design card, section 6).
+/// Road-load parameters (docs/model.md, "Road load").
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RoadLoad {
     pub mass_kg: f64,

@@ -261,8 +261,8 @@ mod tests {
         }
     }
 
-    /// The interface users and tests depend on (docs/model.md,
-    /// "Interface"): no variable of it may go missing.
+    /// The interface users and tests depend on
+    /// (docs/model.md, "Interface"): no variable of it may go missing.
     #[test]
     fn every_variable_of_the_interface_is_present() {
         let names = [

@@ -503,7 +503,8 @@ impl Drop for Slave {
     }
 }
 
-/// The inputs of the braking event of the design card: 10 m/s, -2000 N.m.
+/// The inputs of the braking event of docs/model.md, "Operating logic":
+/// 10 m/s, -2000 N.m.
 pub fn brake(slave: &Slave) {
     let vrs = [vr("vehicle.speed"), vr("vehicle.torqueDemand")];
     assert_eq!(slave.set_real(&vrs, &[10.0, -2000.0]), OK);

@@ -541,8 +541,8 @@ impl Expected {
         matches!(self.enums[&vr("control.mode")], 2 | 3)
     }
 
-    /// Whether the parameter values satisfy the design card's rules
-    /// (PHHS.md section 5), for the parameters the programs change.
+    /// Whether the parameter values satisfy the rules of
+    /// docs/model.md, "Parameters", for the parameters the programs change.
     fn parameters_valid(&self) -> bool {
         let p = |name: &str| self.reals[&vr(name)];
         let positive = |x: f64| x.is_finite() && x > 0.0;
@@ -569,7 +569,8 @@ enum SetRule {
     Accept,
     /// Always rejected: bad value for an input, wrong type, not settable.
     Reject,
-    /// A parameter value outside the design card's rules: rejected either
+    /// A parameter value outside the rules of docs/model.md, "Parameters":
+    /// rejected either
     /// here or at fmi2ExitInitializationMode.
     RejectNowOrAtExit,
 }

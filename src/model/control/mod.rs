@@ -1,5 +1,6 @@
 //! The supervisory controller: which displacement and coupler ratio to use
-//! for the current step (design card, section 3), and the notices it raises.
+//! for the current step (docs/model.md, "Controller modes"), and the notices
+//! it raises.
 //!
 //! The fixed and external rules are here; the DP modes decide on the baked
 //! tables ([`crate::model::tables`]) decoded into a [`Schedule`](schedule::Schedule)
