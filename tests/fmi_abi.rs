@@ -4,7 +4,7 @@
 #[macro_use]
 mod common;
 /// The raw ABI of the robustness tests, for its list of the 34 functions.
-#[path = "robust/abi.rs"]
+#[path = "robust/support/abi.rs"]
 #[allow(dead_code)]
 mod raw_abi;
 

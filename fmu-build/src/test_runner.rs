@@ -109,7 +109,7 @@ fn robustness(failures: &mut Vec<String>) {
     let root = workspace::root();
     let mut panic_test = workspace::cargo();
     panic_test.args(["test", "--package", "phhs", "--features", "panic-hook"]);
-    panic_test.args(["--test", "robust_panic"]);
+    panic_test.args(["--test", "robust", "panic::"]);
     let mut fuzz = Command::new(root.join("scripts").join("fuzz.sh"));
     fuzz.arg("20");
     let checks = [

@@ -1,6 +1,6 @@
 //! Random FMI call sequences: the fuzzer's bytes are decoded into calls by
 //! the same driver and judged by the same oracle as the proptest suite
-//! (`tests/robust/driver.rs`); any broken invariant is a crash.
+//! (`tests/robust/support/driver/`); any broken invariant is a crash.
 #![no_main]
 
 mod linked;

@@ -4,7 +4,10 @@
 
 use std::ffi::{c_char, c_int};
 
-#[path = "../../tests/robust/mod.rs"]
+// The fuzz targets use the driver and the instance wrapper of the shared
+// test support, not its library loader or cycle drives.
+#[allow(dead_code)]
+#[path = "../../tests/robust/support/mod.rs"]
 pub mod robust;
 
 use robust::abi::*;

@@ -23,7 +23,7 @@ use sha2::{Digest, Sha256};
 use linked::robust::abi::*;
 use linked::robust::instance::Instance;
 use linked::robust::vars::{self, vr};
-use phhs::instance::snapshot::{CHECKSUM_LEN, FORMAT_VERSION, MAGIC, PAYLOAD_LEN};
+use phhs::instance::snapshot::{payload_offset, CHECKSUM_LEN, FORMAT_VERSION, MAGIC};
 
 fn stepped() -> Instance {
     let mut inst = Instance::new(&linked::API);
@@ -39,20 +39,26 @@ fn stepped() -> Instance {
     inst
 }
 
-fn header() -> Vec<u8> {
+/// The payload length of a genuine blob of this build.
+fn genuine_payload_len(genuine: &[u8]) -> usize {
+    genuine.len() - payload_offset(phhs::description::guid().len()) - CHECKSUM_LEN
+}
+
+fn header(payload_len: usize) -> Vec<u8> {
     let guid = phhs::description::guid();
     let mut out = MAGIC.to_vec();
     out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
     out.extend_from_slice(&(guid.len() as u16).to_le_bytes());
     out.extend_from_slice(guid.as_bytes());
-    out.extend_from_slice(&(PAYLOAD_LEN as u32).to_le_bytes());
+    out.extend_from_slice(&(payload_len as u32).to_le_bytes());
     out
 }
 
-fn sealed(payload: &[u8]) -> Vec<u8> {
-    let mut out = header();
+/// `payload` padded or cut to `payload_len` bytes, framed and sealed.
+fn sealed(payload: &[u8], payload_len: usize) -> Vec<u8> {
+    let mut out = header(payload_len);
     let mut body = payload.to_vec();
-    body.resize(PAYLOAD_LEN, 0);
+    body.resize(payload_len, 0);
     out.extend_from_slice(&body);
     let digest = Sha256::digest(&out);
     out.extend_from_slice(&digest[..CHECKSUM_LEN]);
@@ -128,7 +134,7 @@ fuzz_target!(|data: &[u8]| {
     let blob = match mode % 3 {
         0 => rest.to_vec(),
         1 => altered(&original, rest),
-        _ => sealed(rest),
+        _ => sealed(rest, genuine_payload_len(&original)),
     };
     let start = inst.log_len();
     let mut state = ptr::null_mut();

@@ -6,7 +6,6 @@
 #![allow(dead_code, unused_imports, non_snake_case)]
 
 use std::ffi::{c_void, CStr, CString};
-use std::path::PathBuf;
 use std::ptr;
 use std::sync::{Mutex, OnceLock};
 
@@ -18,34 +17,8 @@ pub use sys::{
     fmi2Status_fmi2Fatal as FATAL, fmi2Status_fmi2OK as OK,
 };
 
-/// The cdylib of this build, found from the running test or bench
-/// executable in `target/<profile>/deps/`, so it follows `CARGO_TARGET_DIR`
-/// and the profile. Cargo rebuilds `deps/libphhs.so` as the library the test
-/// depends on, and copies it to `target/<profile>/` only for `cargo build`;
-/// the newer of the two is this build's.
-pub fn library_path() -> PathBuf {
-    let exe = std::env::current_exe().expect("current executable");
-    let dir = exe.parent().expect("executable directory");
-    let profile = if dir.ends_with("deps") || dir.ends_with("examples") {
-        dir.parent().expect("profile directory")
-    } else {
-        dir
-    };
-    let file = format!(
-        "{}phhs{}",
-        std::env::consts::DLL_PREFIX,
-        std::env::consts::DLL_SUFFIX
-    );
-    [profile.join("deps").join(&file), profile.join(&file)]
-        .into_iter()
-        .filter_map(|p| {
-            let modified = std::fs::metadata(&p).and_then(|m| m.modified()).ok()?;
-            Some((modified, p))
-        })
-        .max_by_key(|(modified, _)| *modified)
-        .map(|(_, p)| p)
-        .unwrap_or_else(|| panic!("{file} not found for {}", exe.display()))
-}
+mod library;
+pub use library::library_path;
 
 macro_rules! api {
     ($($name:ident: $ty:ident,)*) => {

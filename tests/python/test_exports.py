@@ -3,51 +3,28 @@ functions: read from its ELF dynamic symbol table, cross-checked with
 `nm -D --defined-only` and with ctypes."""
 
 import ctypes
+import re
 import shutil
 import struct
 import subprocess
+from pathlib import Path
 
 import pytest
 
-FMI2_COMMON = [
-    "fmi2GetTypesPlatform",
-    "fmi2GetVersion",
-    "fmi2SetDebugLogging",
-    "fmi2Instantiate",
-    "fmi2FreeInstance",
-    "fmi2SetupExperiment",
-    "fmi2EnterInitializationMode",
-    "fmi2ExitInitializationMode",
-    "fmi2Terminate",
-    "fmi2Reset",
-    "fmi2GetReal",
-    "fmi2GetInteger",
-    "fmi2GetBoolean",
-    "fmi2GetString",
-    "fmi2SetReal",
-    "fmi2SetInteger",
-    "fmi2SetBoolean",
-    "fmi2SetString",
-    "fmi2GetFMUstate",
-    "fmi2SetFMUstate",
-    "fmi2FreeFMUstate",
-    "fmi2SerializedFMUstateSize",
-    "fmi2SerializeFMUstate",
-    "fmi2DeSerializeFMUstate",
-    "fmi2GetDirectionalDerivative",
-]
-FMI2_CO_SIMULATION = [
-    "fmi2SetRealInputDerivatives",
-    "fmi2GetRealOutputDerivatives",
-    "fmi2DoStep",
-    "fmi2CancelStep",
-    "fmi2GetStatus",
-    "fmi2GetRealStatus",
-    "fmi2GetIntegerStatus",
-    "fmi2GetBooleanStatus",
-    "fmi2GetStringStatus",
-]
-EXPECTED = set(FMI2_COMMON) | set(FMI2_CO_SIMULATION)
+ABI = Path(__file__).resolve().parents[1] / "robust" / "support" / "abi.rs"
+
+
+def fmi2_function_names():
+    """The FMI 2.0 Co-Simulation functions, from the one list of them the
+    tests keep: the ``fmi2_functions!`` table of tests/robust/support/abi.rs
+    (one line per function: field, symbol, type)."""
+    text = ABI.read_text()
+    table = text[text.index("\nfmi2_functions! {") :]
+    table = table[: table.index("\n}")]
+    return re.findall(r'"(fmi2\w+)"', table)
+
+
+EXPECTED = set(fmi2_function_names())
 
 SHT_DYNSYM = 11
 SHN_UNDEF = 0
@@ -82,7 +59,7 @@ def exported_symbols(path):
 
 
 def test_there_are_34_fmi2_cs_functions():
-    assert len(EXPECTED) == 34
+    assert len(EXPECTED) == len(fmi2_function_names()) == 34
 
 
 def test_dynamic_symbols_are_exactly_the_fmi2_cs_functions(library_path):

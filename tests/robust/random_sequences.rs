@@ -5,13 +5,11 @@
 //!
 //! `PROPTEST_CASES` raises the number of sequences (default 2000).
 
-mod robust;
-
 use proptest::prelude::*;
 use proptest::test_runner::Config;
 
-use robust::driver::{decode, run_program};
-use robust::host::api;
+use crate::support::driver::{decode, run_program};
+use crate::support::host::api;
 
 fn config() -> Config {
     let cases = std::env::var("PROPTEST_CASES")

@@ -3,14 +3,12 @@
 //! as it was. (The random sequences cover the combinations; these cases
 //! make each rule fail loudly on its own.)
 
-mod robust;
-
 use std::ptr;
 
-use robust::abi::*;
-use robust::host::api;
-use robust::instance::{has_format_directive, Instance, Setup};
-use robust::vars::{self, vr};
+use crate::support::abi::*;
+use crate::support::host::api;
+use crate::support::instance::{has_format_directive, Instance, Setup};
+use crate::support::vars::{self, vr};
 
 /// A stepped instance at t = 1 s, braking.
 fn stepped() -> Instance {
@@ -220,7 +218,7 @@ fn bad_instantiation_is_refused_without_crashing() {
         "instanceName",
     );
     // No callbacks at all, and a NULL logger: refused or working, never a crash.
-    let guid = robust::instance::c_string(phhs::description::guid());
+    let guid = crate::support::instance::c_string(phhs::description::guid());
     // SAFETY: every string is valid for the call; the callbacks are NULL.
     let c = unsafe {
         (api.instantiate)(

@@ -3,15 +3,13 @@
 //! and end where the same drive in 1 s steps ends. The accumulating-master
 //! run takes 10^6 steps, 10^7 with `PHHS_LONG=1`.
 
-mod robust;
-
 use phhs::model::Cycle;
 
-use robust::abi::*;
-use robust::drive::stages;
-use robust::host::api;
-use robust::instance::Instance;
-use robust::vars::{self, vr};
+use crate::support::abi::*;
+use crate::support::drive::stages;
+use crate::support::host::api;
+use crate::support::instance::Instance;
+use crate::support::vars::{self, vr};
 
 const LONG_RUN_STEPS: u64 = 10_000_000;
 

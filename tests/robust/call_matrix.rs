@@ -21,15 +21,13 @@
 //! steps synchronously (`canRunAsynchronuously="false"`) and never returns
 //! fmi2Discard or fmi2Pending from fmi2DoStep.
 
-mod robust;
-
 use std::ffi::{c_int, CStr};
 use std::ptr;
 
-use robust::abi::*;
-use robust::host::api;
-use robust::instance::{has_format_directive, Instance, Setup};
-use robust::vars::{self, vr};
+use crate::support::abi::*;
+use crate::support::host::api;
+use crate::support::instance::{has_format_directive, Instance, Setup};
+use crate::support::vars::{self, vr};
 
 /// What a call with valid arguments must return in a given state.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -123,79 +123,86 @@ pub type GetRealStatusFn = unsafe extern "C" fn(Component, c_int, *mut f64) -> S
 pub type GetIntStatusFn = unsafe extern "C" fn(Component, c_int, *mut c_int) -> Status;
 pub type GetStringStatusFn = unsafe extern "C" fn(Component, c_int, *mut *const c_char) -> Status;
 
-/// All 34 functions of FMI 2.0 Co-Simulation.
-#[derive(Clone, Copy)]
-pub struct Api {
-    pub get_types_platform: GetStrFn,
-    pub get_version: GetStrFn,
-    pub set_debug_logging: SetDebugLoggingFn,
-    pub instantiate: InstantiateFn,
-    pub free_instance: FreeInstanceFn,
-    pub setup_experiment: SetupExperimentFn,
-    pub enter_initialization_mode: ComponentFn,
-    pub exit_initialization_mode: ComponentFn,
-    pub terminate: ComponentFn,
-    pub reset: ComponentFn,
-    pub get_real: GetRealFn,
-    pub get_integer: GetIntFn,
-    pub get_boolean: GetIntFn,
-    pub get_string: GetStringFn,
-    pub set_real: SetRealFn,
-    pub set_integer: SetIntFn,
-    pub set_boolean: SetIntFn,
-    pub set_string: SetStringFn,
-    pub get_fmu_state: GetFmuStateFn,
-    pub set_fmu_state: SetFmuStateFn,
-    pub free_fmu_state: FreeFmuStateFn,
-    pub serialized_fmu_state_size: SerializedSizeFn,
-    pub serialize_fmu_state: SerializeFn,
-    pub de_serialize_fmu_state: DeSerializeFn,
-    pub get_directional_derivative: GetDirectionalDerivativeFn,
-    pub set_real_input_derivatives: SetRealInputDerivativesFn,
-    pub get_real_output_derivatives: GetRealOutputDerivativesFn,
-    pub do_step: DoStepFn,
-    pub cancel_step: ComponentFn,
-    pub get_status: GetStatusFn,
-    pub get_real_status: GetRealStatusFn,
-    pub get_integer_status: GetIntStatusFn,
-    pub get_boolean_status: GetIntStatusFn,
-    pub get_string_status: GetStringStatusFn,
+/// Declares [`Api`] and [`FUNCTION_NAMES`] from one list: per function the
+/// field, the exported symbol and its type. It is the project's one list of
+/// the FMI 2.0 Co-Simulation functions: `tests/python/test_exports.py` reads
+/// the symbol names from the list below.
+macro_rules! fmi2_functions {
+    ($($field:ident: $symbol:literal => $ty:ty,)*) => {
+        /// All 34 functions of FMI 2.0 Co-Simulation.
+        #[derive(Clone, Copy)]
+        pub struct Api {
+            $(pub $field: $ty,)*
+        }
+
+        /// The exported symbol names, in the order of the fields of [`Api`].
+        pub const FUNCTION_NAMES: [&str; [$($symbol),*].len()] = [$($symbol),*];
+
+        impl Api {
+            /// The table of the functions `lookup` finds by symbol name, or
+            /// the names it does not find.
+            ///
+            /// # Safety
+            /// Each address `lookup` returns must be the function of that
+            /// name, with the signature of the FMI 2.0 standard.
+            pub unsafe fn resolve(
+                mut lookup: impl FnMut(&str) -> Option<*const ()>,
+            ) -> Result<Api, String> {
+                let missing: Vec<&str> = FUNCTION_NAMES
+                    .iter()
+                    .copied()
+                    .filter(|name| lookup(name).is_none())
+                    .collect();
+                if !missing.is_empty() {
+                    return Err(format!("missing exports: {}", missing.join(", ")));
+                }
+                Ok(Api {
+                    $(
+                        // SAFETY: the address is the function of this name
+                        // (the caller's promise), whose type is `$ty`.
+                        $field: std::mem::transmute::<*const (), $ty>(
+                            lookup($symbol).expect("found above"),
+                        ),
+                    )*
+                })
+            }
+        }
+    };
 }
 
-/// The exported symbol names, in the order of the fields of [`Api`].
-pub const FUNCTION_NAMES: [&str; 34] = [
-    "fmi2GetTypesPlatform",
-    "fmi2GetVersion",
-    "fmi2SetDebugLogging",
-    "fmi2Instantiate",
-    "fmi2FreeInstance",
-    "fmi2SetupExperiment",
-    "fmi2EnterInitializationMode",
-    "fmi2ExitInitializationMode",
-    "fmi2Terminate",
-    "fmi2Reset",
-    "fmi2GetReal",
-    "fmi2GetInteger",
-    "fmi2GetBoolean",
-    "fmi2GetString",
-    "fmi2SetReal",
-    "fmi2SetInteger",
-    "fmi2SetBoolean",
-    "fmi2SetString",
-    "fmi2GetFMUstate",
-    "fmi2SetFMUstate",
-    "fmi2FreeFMUstate",
-    "fmi2SerializedFMUstateSize",
-    "fmi2SerializeFMUstate",
-    "fmi2DeSerializeFMUstate",
-    "fmi2GetDirectionalDerivative",
-    "fmi2SetRealInputDerivatives",
-    "fmi2GetRealOutputDerivatives",
-    "fmi2DoStep",
-    "fmi2CancelStep",
-    "fmi2GetStatus",
-    "fmi2GetRealStatus",
-    "fmi2GetIntegerStatus",
-    "fmi2GetBooleanStatus",
-    "fmi2GetStringStatus",
-];
+fmi2_functions! {
+    get_types_platform: "fmi2GetTypesPlatform" => GetStrFn,
+    get_version: "fmi2GetVersion" => GetStrFn,
+    set_debug_logging: "fmi2SetDebugLogging" => SetDebugLoggingFn,
+    instantiate: "fmi2Instantiate" => InstantiateFn,
+    free_instance: "fmi2FreeInstance" => FreeInstanceFn,
+    setup_experiment: "fmi2SetupExperiment" => SetupExperimentFn,
+    enter_initialization_mode: "fmi2EnterInitializationMode" => ComponentFn,
+    exit_initialization_mode: "fmi2ExitInitializationMode" => ComponentFn,
+    terminate: "fmi2Terminate" => ComponentFn,
+    reset: "fmi2Reset" => ComponentFn,
+    get_real: "fmi2GetReal" => GetRealFn,
+    get_integer: "fmi2GetInteger" => GetIntFn,
+    get_boolean: "fmi2GetBoolean" => GetIntFn,
+    get_string: "fmi2GetString" => GetStringFn,
+    set_real: "fmi2SetReal" => SetRealFn,
+    set_integer: "fmi2SetInteger" => SetIntFn,
+    set_boolean: "fmi2SetBoolean" => SetIntFn,
+    set_string: "fmi2SetString" => SetStringFn,
+    get_fmu_state: "fmi2GetFMUstate" => GetFmuStateFn,
+    set_fmu_state: "fmi2SetFMUstate" => SetFmuStateFn,
+    free_fmu_state: "fmi2FreeFMUstate" => FreeFmuStateFn,
+    serialized_fmu_state_size: "fmi2SerializedFMUstateSize" => SerializedSizeFn,
+    serialize_fmu_state: "fmi2SerializeFMUstate" => SerializeFn,
+    de_serialize_fmu_state: "fmi2DeSerializeFMUstate" => DeSerializeFn,
+    get_directional_derivative: "fmi2GetDirectionalDerivative" => GetDirectionalDerivativeFn,
+    set_real_input_derivatives: "fmi2SetRealInputDerivatives" => SetRealInputDerivativesFn,
+    get_real_output_derivatives: "fmi2GetRealOutputDerivatives" => GetRealOutputDerivativesFn,
+    do_step: "fmi2DoStep" => DoStepFn,
+    cancel_step: "fmi2CancelStep" => ComponentFn,
+    get_status: "fmi2GetStatus" => GetStatusFn,
+    get_real_status: "fmi2GetRealStatus" => GetRealStatusFn,
+    get_integer_status: "fmi2GetIntegerStatus" => GetIntStatusFn,
+    get_boolean_status: "fmi2GetBooleanStatus" => GetIntStatusFn,
+    get_string_status: "fmi2GetStringStatus" => GetStringStatusFn,
+}

@@ -4,22 +4,19 @@
 //! instance, and the process, carry on.
 //!
 //! The panic is forced with the test-only cargo feature `panic-hook`
-//! (`cargo test --features panic-hook --test robust_panic`): with it, a
+//! (`cargo test --features panic-hook --test robust panic::`): with it, a
 //! `vehicle.torqueDemand` of exactly `f64::MAX` makes fmi2DoStep panic
-//! inside the model step. Without the feature this file has no tests.
-#![cfg(feature = "panic-hook")]
-
-mod robust;
+//! inside the model step. Without the feature this module is not compiled.
 
 use std::thread;
 
 use phhs::instance::PANIC_TRIGGER_TORQUE_NM;
 
-use robust::abi::*;
-use robust::drive::{drive, run_stages, stages};
-use robust::host::api;
-use robust::instance::Instance;
-use robust::vars::{self, vr};
+use crate::support::abi::*;
+use crate::support::drive::{drive, run_stages, stages};
+use crate::support::host::api;
+use crate::support::instance::Instance;
+use crate::support::vars::{self, vr};
 
 fn panicking_instance() -> Instance {
     let mut inst = Instance::new(api());

@@ -848,25 +848,6 @@ impl Run {
         Ok(std::mem::take(&mut self.transcript))
     }
 
-    /// Runs `ops`; returns the transcript (one line per call with its
-    /// status), or on the first broken invariant the problem and the
-    /// transcript so far.
-    pub fn execute(mut self, ops: &[Op]) -> Result<String, String> {
-        for op in ops {
-            let _ = write!(self.transcript, "{op:?}");
-            let result = self.step(op);
-            self.transcript.push('\n');
-            if let Err(problem) = result {
-                let transcript = std::mem::take(&mut self.transcript);
-                return Err(format!("{problem}\ncalls so far:\n{transcript}"));
-            }
-        }
-        for slot in 0..SLOTS {
-            self.free(slot);
-        }
-        Ok(std::mem::take(&mut self.transcript))
-    }
-
     fn step(&mut self, op: &Op) -> Result<(), String> {
         let slot = op_slot(op);
         match op {

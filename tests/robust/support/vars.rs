@@ -46,16 +46,9 @@ pub fn real_inputs() -> Vec<ValueReference> {
     select(|t, c| t == BaseType::Real && c == Causality::Input)
 }
 
+#[allow(dead_code)] // The state decoder's fuzz target reads them.
 pub fn real_outputs() -> Vec<ValueReference> {
     select(|t, c| t == BaseType::Real && c == Causality::Output)
-}
-
-pub fn real_parameters() -> Vec<ValueReference> {
-    select(|t, c| t == BaseType::Real && c == Causality::Parameter)
-}
-
-pub fn enum_parameters() -> Vec<ValueReference> {
-    select(|t, c| t == BaseType::Enumeration && c == Causality::Parameter)
 }
 
 pub fn name(vr: ValueReference) -> &'static str {

@@ -5,18 +5,16 @@
 //! and freed on different threads; instantiating and freeing concurrently
 //! from many threads leaves every instance intact.
 
-mod robust;
-
 use std::sync::{mpsc, Arc, Barrier};
 use std::thread;
 
 use phhs::model::Cycle;
 
-use robust::abi::*;
-use robust::drive::{drive, drive_in, run_stages, stages, DP_POLICY, DP_SCHEDULE};
-use robust::host::api;
-use robust::instance::Instance;
-use robust::vars::{self, vr};
+use crate::support::abi::*;
+use crate::support::drive::{drive, drive_in, run_stages, stages, DP_POLICY, DP_SCHEDULE};
+use crate::support::host::api;
+use crate::support::instance::Instance;
+use crate::support::vars::{self, vr};
 
 const THREADS: usize = 8;
 /// Ten steps of 0.1 s per 1 s stage: 13 690 steps on UDDS.

@@ -364,10 +364,6 @@ impl Instance {
         unsafe { (self.api.set_string)(self.c, vrs.as_ptr(), vrs.len(), pointers.as_ptr()) }
     }
 
-    pub fn set_real_one(&mut self, vr: ValueReference, value: f64) -> Status {
-        self.set_real(&[vr], &[value])
-    }
-
     pub fn get_real_one(&mut self, vr: ValueReference) -> f64 {
         let (status, values) = self.get_real(&[vr]);
         assert_eq!(status, OK, "fmi2GetReal({vr}): {}", status_name(status));

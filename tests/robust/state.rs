@@ -5,16 +5,14 @@
 //! change of a blob is refused with fmi2Error, leaving the instance as it
 //! was; handles the FMU did not hand out are refused, not dereferenced.
 
-mod robust;
-
 use std::ptr;
 
 use phhs::model::Cycle;
 
-use robust::abi::*;
-use robust::drive::{initialized_in, run_stages, stages, DP_POLICY, DP_SCHEDULE, FIXED};
-use robust::host::api;
-use robust::instance::{Instance, Setup};
+use crate::support::abi::*;
+use crate::support::drive::{initialized_in, run_stages, stages, DP_POLICY, DP_SCHEDULE, FIXED};
+use crate::support::host::api;
+use crate::support::instance::{Instance, Setup};
 
 /// An instance after the first half of JP 10-15, and the second half.
 fn half_way() -> (Instance, Vec<phhs::model::vehicle::Stage>, usize) {
@@ -30,10 +28,10 @@ fn continue_run(
     inst: &mut Instance,
     stages: &[phhs::model::vehicle::Stage],
     offset: usize,
-) -> Vec<robust::vars::Values> {
+) -> Vec<crate::support::vars::Values> {
     let inputs = [
-        robust::vars::vr(robust::vars::SPEED),
-        robust::vars::vr(robust::vars::TORQUE_DEMAND),
+        crate::support::vars::vr(crate::support::vars::SPEED),
+        crate::support::vars::vr(crate::support::vars::TORQUE_DEMAND),
     ];
     stages
         .iter()
