@@ -6,7 +6,7 @@ use std::ffi::{c_char, c_int};
 
 // The fuzz targets use the driver and the instance wrapper of the shared
 // test support, not its library loader or cycle drives.
-#[allow(dead_code)]
+#[allow(dead_code, unused_imports)]
 #[path = "../../tests/robust/support/mod.rs"]
 pub mod robust;
 
