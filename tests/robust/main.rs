@@ -8,6 +8,7 @@ mod support;
 mod bad_input;
 mod call_matrix;
 mod long_run;
+mod null_component;
 #[cfg(feature = "panic-hook")]
 mod panic;
 mod random_sequences;
