@@ -6,13 +6,17 @@
 //! A master reads all outputs after every step, so computing them together
 //! costs nothing extra and shares the operating point between them. The
 //! cache is filled by [`write_outputs`], generated from the variable table,
-//! so it holds exactly what the table's accessors give.
+//! so it holds exactly what the table's accessors give. The read a master
+//! makes after every step takes it on a path of its own
+//! ([`Instance::get_real_outputs`] and its siblings).
 
 use crate::model::Model;
 use crate::variables::{
     write_outputs, OutputValues, View, BOOLEAN_OUTPUTS, INTEGER_OUTPUTS, MAX_VARIABLES,
     REAL_OUTPUTS,
 };
+
+use super::{Category, Function, Instance, Status};
 
 /// Whether `vr` is in the set `mask` of value references.
 #[inline(always)]
@@ -140,6 +144,84 @@ impl OutputCache {
         };
         write_outputs(&view, &mut self.values);
         self.fresh = true;
+    }
+}
+
+impl Instance {
+    /// The instance with its outputs brought up to date, for reading.
+    #[inline(always)]
+    pub(super) fn fresh(&mut self) -> &Instance {
+        let clock = &self.clock;
+        self.outputs.refresh(&self.model, || clock.now_s());
+        self
+    }
+
+    /// The read a master makes after every step, on a path of its own with
+    /// few checks: value references of outputs of one type only, call
+    /// logging off, a state that allows reading. Anything else gives `None`
+    /// and is left to the `get_*` method of the function, which starts over
+    /// (overwriting what was written to `values` here).
+    #[inline(always)]
+    fn read_outputs<T>(
+        &mut self,
+        function: Function,
+        vrs: &[u32],
+        values: &mut [T],
+        read: impl Fn(&OutputCache, &[u32], &mut [T]) -> bool,
+    ) -> Option<Status> {
+        if self.log.is_enabled(Category::Calls) || !function.allowed_in().contains(self.lifecycle) {
+            return None;
+        }
+        if !self.outputs.is_fresh() {
+            return self.refresh_then_read(vrs, values, read);
+        }
+        read(&self.outputs, vrs, values).then_some(Status::Ok)
+    }
+
+    /// The first read after a change: out of line, so that the usual read
+    /// makes no call.
+    #[inline(never)]
+    fn refresh_then_read<T>(
+        &mut self,
+        vrs: &[u32],
+        values: &mut [T],
+        read: impl Fn(&OutputCache, &[u32], &mut [T]) -> bool,
+    ) -> Option<Status> {
+        read(&self.fresh().outputs, vrs, values).then_some(Status::Ok)
+    }
+
+    /// `fmi2GetReal` when it reads Real outputs only, with call logging
+    /// off and in a state that allows it; `None` leaves the call to
+    /// [`Instance::get_real`].
+    #[inline(always)]
+    pub fn get_real_outputs(&mut self, vrs: &[u32], values: &mut [f64]) -> Option<Status> {
+        self.read_outputs(Function::GetReal, vrs, values, OutputCache::read_reals)
+    }
+
+    /// As [`Instance::get_real_outputs`], for `fmi2GetInteger`.
+    #[inline(always)]
+    pub fn get_integer_outputs(&mut self, vrs: &[u32], values: &mut [i32]) -> Option<Status> {
+        self.read_outputs(
+            Function::GetInteger,
+            vrs,
+            values,
+            OutputCache::read_integers,
+        )
+    }
+
+    /// As [`Instance::get_real_outputs`], for `fmi2GetBoolean`.
+    #[inline(always)]
+    pub fn get_boolean_outputs<B: From<bool>>(
+        &mut self,
+        vrs: &[u32],
+        values: &mut [B],
+    ) -> Option<Status> {
+        self.read_outputs(
+            Function::GetBoolean,
+            vrs,
+            values,
+            OutputCache::read_booleans,
+        )
     }
 }
 
