@@ -290,6 +290,9 @@ fn source_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("src")
 }
 
+/// The source folders of the crates whose folders must read top-down.
+const CRATES: &[&str] = &["src"];
+
 /// A circle in `graph`, if there is one: the modules along it.
 fn find_circle(graph: &BTreeMap<String, BTreeSet<String>>) -> Option<Vec<String>> {
     fn visit(
@@ -362,12 +365,18 @@ fn name(path: &ModulePath) -> String {
 
 #[test]
 fn no_folder_has_an_import_circle() {
-    let tree = Tree::read(&source_root());
-    let circles: Vec<String> = tree
-        .sibling_graphs()
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let circles: Vec<String> = CRATES
         .iter()
-        .filter_map(|(folder, graph)| {
-            find_circle(graph).map(|c| format!("in {}: {}", name(folder), c.join(" -> ")))
+        .flat_map(|src| {
+            let tree = Tree::read(&root.join(src));
+            tree.sibling_graphs()
+                .iter()
+                .filter_map(|(folder, graph)| {
+                    find_circle(graph)
+                        .map(|c| format!("{src}: in {}: {}", name(folder), c.join(" -> ")))
+                })
+                .collect::<Vec<_>>()
         })
         .collect();
     assert!(
