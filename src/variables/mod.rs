@@ -377,8 +377,7 @@ mod tests {
 
     /// The state outputs are the whole state but the controller's memory:
     /// the serialized FMU state relies on it. (A new field of `State` stops
-    /// this test from compiling until it is either a state output or part
-    /// of the memory.)
+    /// this test from compiling until it is placed here.)
     #[test]
     fn the_state_outputs_cover_the_state() {
         let mut state = State {
@@ -396,39 +395,25 @@ mod tests {
             }
         }
         assert_eq!(count as usize, STATE_OUTPUT_COUNT);
-        let State {
-            gas_volume_m3,
-            stored_energy_j,
-            energy:
-                Energies {
-                    braking_j,
-                    recovered_j,
-                    reused_j,
-                    friction_j,
-                    traction_j,
-                    motor_j,
-                    losses_j,
-                    discharged_j,
-                },
-            control: _,
-        } = state;
-        let fields = [
-            gas_volume_m3,
-            stored_energy_j,
-            braking_j,
-            recovered_j,
-            reused_j,
-            friction_j,
-            traction_j,
-            motor_j,
-            losses_j,
-            discharged_j,
-        ];
-        let mut set: Vec<f64> = fields.to_vec();
-        set.sort_by(f64::total_cmp);
-        let expected: Vec<f64> = (1..=fields.len()).map(|k| k as f64).collect();
+        // Each field set once, in value reference order; a literal names
+        // every field, so a new one cannot be left out here.
+        let expected = State {
+            gas_volume_m3: 1.0,
+            stored_energy_j: 2.0,
+            energy: Energies {
+                braking_j: 3.0,
+                recovered_j: 4.0,
+                reused_j: 5.0,
+                friction_j: 6.0,
+                traction_j: 7.0,
+                motor_j: 8.0,
+                losses_j: 9.0,
+                discharged_j: 10.0,
+            },
+            control: Default::default(),
+        };
         assert_eq!(
-            set, expected,
+            state, expected,
             "each state field is exactly one state output"
         );
         assert_eq!(
