@@ -231,9 +231,10 @@ pub fn decode(bytes: &[u8], guid: &str) -> Result<Snapshot, String> {
             payload_len.saturating_add(CHECKSUM_LEN)
         ));
     }
+    // The payload alone, with offsets still counted from the blob's start.
     let mut payload = Reader {
-        bytes: &bytes[r.offset..r.offset + payload_len],
-        offset: 0,
+        bytes: &bytes[..r.offset + payload_len],
+        offset: r.offset,
     };
     let snapshot = decode_payload(&mut payload)?;
     let left_over = payload.bytes.len() - payload.offset;
