@@ -453,6 +453,28 @@ mod tests {
         }
     }
 
+    #[test]
+    fn relations_hold_as_named() {
+        use ParamField::{max_displacement_m3_per_rev as max_q, min_pressure_pa as pmin};
+        let none = f64::NAN;
+        assert!(Relation::AtLeast(pmin).holds(1.0, [1.0, none]));
+        assert!(!Relation::Above(pmin).holds(1.0, [1.0, none]));
+        assert!(Relation::AtMost(max_q).holds(1.0, [1.0, none]));
+        assert!(!Relation::AtMost(max_q).holds(1.5, [1.0, none]));
+        assert!(Relation::Within(pmin, max_q).holds(2.0, [1.0, 2.0]));
+        assert!(!Relation::Within(pmin, max_q).holds(2.5, [1.0, 2.0]));
+        let error = ParamError {
+            field: ParamField::fixed_displacement_m3_per_rev,
+            value: 6e-5,
+            broken: Broken::Relation(Relation::AtMost(max_q), [5e-5, none]),
+        };
+        assert_eq!(
+            error.to_string(),
+            "parameter fixed_displacement_m3_per_rev: must be <= max_displacement_m3_per_rev \
+             (0.00005), got 0.00006"
+        );
+    }
+
     fn set_number(p: &mut Params, field: ParamField, value: f64) {
         match field {
             ParamField::min_pressure_pa => p.min_pressure_pa = value,
