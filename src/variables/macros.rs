@@ -24,63 +24,88 @@ pub(super) const fn declared_max(spec: Spec) -> Option<f64> {
     }
 }
 
-macro_rules! real_param {
-    ($name:literal, $field:ident, $unit:expr, $display:expr, $desc:literal) => {
+/// One [`Variable`](super::Variable): what every entry macro below fills in.
+macro_rules! variable {
+    ($name:literal, $desc:literal, $unit:expr, $display:expr, $limits:expr,
+        $feedthrough:expr, $access:expr) => {{
+        let (min, max): (Option<f64>, Option<f64>) = $limits;
         Variable {
             name: $name,
             description: $desc,
             unit: $unit,
             display_unit: $display,
-            min: declared_min(ParamField::$field.spec()),
-            max: declared_max(ParamField::$field.spec()),
-            feedthrough: false,
-            access: Access::RealParameter(ParamField::$field, |p| p.$field, |p, v| p.$field = v),
+            min,
+            max,
+            feedthrough: $feedthrough,
+            access: $access,
         }
+    }};
+}
+
+/// The `(min, max)` a variable of a model field declares: the inclusive
+/// limits of the field's range.
+macro_rules! field_limits {
+    ($fields:ident :: $field:ident) => {
+        (
+            declared_min($fields::$field.spec()),
+            declared_max($fields::$field.spec()),
+        )
+    };
+}
+
+macro_rules! real_param {
+    ($name:literal, $field:ident, $unit:expr, $display:expr, $desc:literal) => {
+        variable!(
+            $name,
+            $desc,
+            $unit,
+            $display,
+            field_limits!(ParamField::$field),
+            false,
+            Access::RealParameter(ParamField::$field, |p| p.$field, |p, v| p.$field = v)
+        )
     };
 }
 
 macro_rules! enum_param {
     ($name:literal, $field:ident, $type:expr, $get:expr, $set:expr, $desc:literal) => {
-        Variable {
-            name: $name,
-            description: $desc,
-            unit: None,
-            display_unit: None,
-            min: None,
-            max: None,
-            feedthrough: false,
-            access: Access::EnumParameter(ParamField::$field, $type, $get, $set),
-        }
+        variable!(
+            $name,
+            $desc,
+            None,
+            None,
+            (None, None),
+            false,
+            Access::EnumParameter(ParamField::$field, $type, $get, $set)
+        )
     };
 }
 
 macro_rules! real_input {
     ($name:literal, $field:ident, $unit:expr, $display:expr, $desc:literal) => {
-        Variable {
-            name: $name,
-            description: $desc,
-            unit: $unit,
-            display_unit: $display,
-            min: declared_min(InputField::$field.spec()),
-            max: declared_max(InputField::$field.spec()),
-            feedthrough: false,
-            access: Access::RealInput(InputField::$field, |i| i.$field, |i, v| i.$field = v),
-        }
+        variable!(
+            $name,
+            $desc,
+            $unit,
+            $display,
+            field_limits!(InputField::$field),
+            false,
+            Access::RealInput(InputField::$field, |i| i.$field, |i, v| i.$field = v)
+        )
     };
 }
 
 macro_rules! real_output {
     ($name:literal, $unit:expr, $display:expr, $feedthrough:expr, $get:expr, $desc:literal) => {
-        Variable {
-            name: $name,
-            description: $desc,
-            unit: $unit,
-            display_unit: $display,
-            min: None,
-            max: None,
-            feedthrough: $feedthrough,
-            access: Access::RealOutput($get),
-        }
+        variable!(
+            $name,
+            $desc,
+            $unit,
+            $display,
+            (None, None),
+            $feedthrough,
+            Access::RealOutput($get)
+        )
     };
 }
 
@@ -89,46 +114,36 @@ macro_rules! real_output {
 /// snapshot of an FMU state.
 macro_rules! state_output {
     ($name:literal, $unit:expr, $display:expr, $($path:ident).+, $desc:literal) => {
-        Variable {
-            name: $name,
-            description: $desc,
-            unit: $unit,
-            display_unit: $display,
-            min: None,
-            max: None,
-            feedthrough: false,
-            access: Access::StateOutput(|s| s.$($path).+, |s, x| s.$($path).+ = x),
-        }
+        variable!($name, $desc, $unit, $display, (None, None), false,
+            Access::StateOutput(|s| s.$($path).+, |s, x| s.$($path).+ = x))
     };
 }
 
 macro_rules! integer_output {
     ($name:literal, $min:expr, $max:expr, $feedthrough:expr, $get:expr, $desc:literal) => {
-        Variable {
-            name: $name,
-            description: $desc,
-            unit: None,
-            display_unit: None,
-            min: $min,
-            max: $max,
-            feedthrough: $feedthrough,
-            access: Access::IntegerOutput($get),
-        }
+        variable!(
+            $name,
+            $desc,
+            None,
+            None,
+            ($min, $max),
+            $feedthrough,
+            Access::IntegerOutput($get)
+        )
     };
 }
 
 macro_rules! boolean_output {
     ($name:literal, $feedthrough:expr, $get:expr, $desc:literal) => {
-        Variable {
-            name: $name,
-            description: $desc,
-            unit: None,
-            display_unit: None,
-            min: None,
-            max: None,
-            feedthrough: $feedthrough,
-            access: Access::BooleanOutput($get),
-        }
+        variable!(
+            $name,
+            $desc,
+            None,
+            None,
+            (None, None),
+            $feedthrough,
+            Access::BooleanOutput($get)
+        )
     };
 }
 
