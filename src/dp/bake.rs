@@ -11,13 +11,14 @@ use std::path::Path;
 use super::backward::{solve, Solution};
 use super::forward::{dp_forward, fixed, paper_fixed_decision, policy_run, schedule_run, Totals};
 use super::problem::{Problem, DEFAULT_GRID_POINTS};
+use crate::model::control::policy::Policy;
+use crate::model::control::schedule::Schedule;
 use crate::model::cycles::SpeedTrace;
+use crate::model::objective::Objective;
 use crate::model::tables::format::{CostBlock, PolicyTable, ScheduleTable, TableHeader, TableKind};
-use crate::model::tables::objective::Objective;
-use crate::model::tables::policy::Policy;
-use crate::model::tables::schedule::Schedule;
-use crate::model::tables::{schedule_file_name, table_parameters, POLICY_FILE_NAME};
+use crate::model::tables::{schedule_file_name, POLICY_FILE_NAME};
 use crate::model::{Cycle, Params};
+use crate::variables::names::dp_table_parameters;
 
 /// Where the baked tables live, relative to the workspace root.
 pub const TABLE_DIR: &str = "data/tables";
@@ -25,7 +26,8 @@ pub const TABLE_DIR: &str = "data/tables";
 pub const PREDICTIONS_FILE_NAME: &str = "predictions.json";
 /// Stage length of the baked tables.
 pub const BAKED_STAGE_S: f64 = 1.0;
-/// The objective of the baked tables (the design card's default).
+/// The objective of the baked tables (the default of
+/// docs/model.md, "Dynamic programming").
 pub const BAKED_OBJECTIVE: Objective = Objective::Reused;
 /// The training cycles of the policy are driven at these fractions of their
 /// speed too, so that the policy has seen a wider range of driving.
@@ -44,10 +46,7 @@ pub fn header_for(problem: &Problem, kind: TableKind, cycle: &str) -> TableHeade
         grid_points: problem.grid.points as u32,
         full_volume_m3: problem.grid.full_volume_m3,
         empty_volume_m3: problem.grid.empty_volume_m3,
-        parameters: table_parameters(problem.params())
-            .into_iter()
-            .map(|(n, v)| (n.to_string(), v))
-            .collect(),
+        parameters: dp_table_parameters(problem.params()),
         options: problem.options.clone(),
         ev: problem.ev,
     }

@@ -1,14 +1,16 @@
 //! A DP problem: the stages of a drive cycle, the options, the objective
 //! and the state grid, all built from the FMU's own parameters and models.
 
+use crate::model::control::grid::VolumeGrid;
+use crate::model::control::lookahead::{options_for, paper_displacements, Judge};
 use crate::model::cycles::SpeedTrace;
-use crate::model::tables::grid::VolumeGrid;
-use crate::model::tables::lookahead::{options_for, paper_displacements, Judge};
-use crate::model::tables::objective::{ElectricVehicle, Objective};
+use crate::model::objective::{ElectricVehicle, Objective};
 use crate::model::vehicle::{RoadLoad, Stage};
 use crate::model::{Decision, Drivetrain, Params};
+use crate::variables::names;
 
-/// Default number of gas-volume grid points (design card, section 4).
+/// Default number of gas-volume grid points
+/// (docs/model.md, "Dynamic programming").
 pub const DEFAULT_GRID_POINTS: usize = 1000;
 
 #[derive(Clone, Debug)]
@@ -26,8 +28,9 @@ pub struct Problem {
     pub grid: VolumeGrid,
 }
 
-/// The road-load model for `params`: the design card's vehicle, with the
-/// mass and tyre radius the FMU is parameterised with.
+/// The road-load model for `params`: the vehicle of
+/// docs/model.md, "Road load", with the mass and tyre radius the FMU is
+/// parameterised with.
 pub fn road_load(params: &Params) -> RoadLoad {
     RoadLoad {
         mass_kg: params.vehicle_mass_kg,
@@ -36,7 +39,8 @@ pub fn road_load(params: &Params) -> RoadLoad {
     }
 }
 
-/// The 41 options of the design card for `params`' two coupler ratios.
+/// The 41 options of the decision set
+/// (docs/model.md, "Dynamic programming") for `params`' two coupler ratios.
 pub fn dp_options(params: &Params) -> Vec<Decision> {
     options_for(
         &paper_displacements(),
@@ -55,7 +59,7 @@ impl Problem {
         grid_points: usize,
         objective: Objective,
     ) -> Result<Problem, String> {
-        params.validate().map_err(|e| e.to_string())?;
+        params.validate().map_err(|e| names::param_error(&e))?;
         if !(stage_s.is_finite() && stage_s > 0.0) {
             return Err(format!("the stage length must be > 0 s, got {stage_s}"));
         }

@@ -7,10 +7,9 @@
 //! before applying any, so a refused call changes nothing.
 
 use crate::model::Inputs;
-use crate::variables::{self, Access, Variable, VARIABLES};
+use crate::variables::{self, names, Access, Variable, VARIABLES};
 
-use super::outputs::OutputCache;
-use super::{Arg, BadArgument, Category, Function, Instance, Lifecycle, Status};
+use super::{Arg, BadArgument, Function, Instance, Lifecycle, Status};
 
 /// The variable with value reference `vr`, if its access fits `accepts`.
 #[inline(always)]
@@ -55,7 +54,10 @@ fn with_article(type_name: &str) -> String {
 fn is_real(a: &Access) -> bool {
     matches!(
         a,
-        Access::RealParameter(..) | Access::RealInput(..) | Access::RealOutput(..)
+        Access::RealParameter(..)
+            | Access::RealInput(..)
+            | Access::RealOutput(..)
+            | Access::StateOutput(..)
     )
 }
 
@@ -102,92 +104,14 @@ fn read_each<T>(
     }
 }
 
-impl Instance {
-    /// The instance with its outputs brought up to date, for reading.
-    #[inline(always)]
-    fn fresh(&mut self) -> &Instance {
-        let clock = &self.clock;
-        self.outputs.refresh(&self.model, || clock.now_s());
-        self
-    }
-
-    /// The read a master makes after every step, on a path of its own with
-    /// few checks: value references of outputs of one type only, call
-    /// logging off, a state that allows reading. Anything else gives `None`
-    /// and is left to the `get_*` method of the function, which starts over
-    /// (overwriting what was written to `values` here).
-    #[inline(always)]
-    fn read_outputs<T>(
-        &mut self,
-        function: Function,
-        vrs: &[u32],
-        values: &mut [T],
-        read: impl Fn(&OutputCache, &[u32], &mut [T]) -> bool,
-    ) -> Option<Status> {
-        if self.log.is_enabled(Category::Calls) || !function.allowed_in().contains(self.lifecycle) {
-            return None;
-        }
-        if !self.outputs.is_fresh() {
-            return self.refresh_then_read(vrs, values, read);
-        }
-        read(&self.outputs, vrs, values).then_some(Status::Ok)
-    }
-
-    /// The first read after a change: out of line, so that the usual read
-    /// makes no call.
-    #[inline(never)]
-    fn refresh_then_read<T>(
-        &mut self,
-        vrs: &[u32],
-        values: &mut [T],
-        read: impl Fn(&OutputCache, &[u32], &mut [T]) -> bool,
-    ) -> Option<Status> {
-        read(&self.fresh().outputs, vrs, values).then_some(Status::Ok)
-    }
-
-    /// `fmi2GetReal` when it reads Real outputs only, with call logging
-    /// off and in a state that allows it; `None` leaves the call to
-    /// [`Instance::get_real`].
-    #[inline(always)]
-    pub fn get_real_outputs(&mut self, vrs: &[u32], values: &mut [f64]) -> Option<Status> {
-        self.read_outputs(Function::GetReal, vrs, values, OutputCache::read_reals)
-    }
-
-    /// As [`Instance::get_real_outputs`], for `fmi2GetInteger`.
-    #[inline(always)]
-    pub fn get_integer_outputs(&mut self, vrs: &[u32], values: &mut [i32]) -> Option<Status> {
-        self.read_outputs(
-            Function::GetInteger,
-            vrs,
-            values,
-            OutputCache::read_integers,
-        )
-    }
-
-    /// As [`Instance::get_real_outputs`], for `fmi2GetBoolean`.
-    #[inline(always)]
-    pub fn get_boolean_outputs<B: From<bool>>(
-        &mut self,
-        vrs: &[u32],
-        values: &mut [B],
-    ) -> Option<Status> {
-        self.read_outputs(
-            Function::GetBoolean,
-            vrs,
-            values,
-            OutputCache::read_booleans,
-        )
-    }
-}
-
 /// A Real parameter or input, or `None`: the reads that are not outputs,
 /// kept out of the loop over the cached outputs.
 #[inline(never)]
 fn read_real(vr: u32, inst: &Instance) -> Option<f64> {
     let model = &inst.model;
     match variables::variable(vr)?.access {
-        Access::RealParameter(get, _) => Some(get(model.params())),
-        Access::RealInput(get, _) => Some(get(&model.inputs)),
+        Access::RealParameter(_, get, _) => Some(get(model.params())),
+        Access::RealInput(_, get, _) => Some(get(&model.inputs)),
         _ => None,
     }
 }
@@ -197,7 +121,7 @@ fn read_real(vr: u32, inst: &Instance) -> Option<f64> {
 fn read_enumeration(vr: u32, inst: &Instance) -> Option<i32> {
     let model = &inst.model;
     match variables::variable(vr)?.access {
-        Access::EnumParameter(_, get, _) => Some(get(model.params())),
+        Access::EnumParameter(_, _, get, _) => Some(get(model.params())),
         _ => None,
     }
 }
@@ -366,15 +290,16 @@ impl Instance {
                         )
                     };
                     match v.access {
-                        Access::RealParameter(_, set) => {
+                        Access::RealParameter(_, _, set) => {
                             inst.check_parameter_settable(vr, v)?;
                             if !value.is_finite() {
                                 return Err(refused(format!("must be finite, got {value}")));
                             }
                             set(params.get_or_insert(*inst.model.params()), value);
                         }
-                        Access::RealInput(_, set) => {
-                            Inputs::check(v.name, value).map_err(|e| refused(e.rule))?;
+                        Access::RealInput(field, _, set) => {
+                            Inputs::check(field, value)
+                                .map_err(|e| refused(names::input_rule(&e)))?;
                             set(&mut inputs, value);
                         }
                         _ => return Err(Self::not_settable(vr, v)),
@@ -399,7 +324,7 @@ impl Instance {
                 let mut params = *inst.model.params();
                 for (&vr, &value) in vrs.iter().zip(values) {
                     let v = variable(vr, "an Integer or Enumeration", is_integer)?;
-                    let Access::EnumParameter(t, _, set) = v.access else {
+                    let Access::EnumParameter(_, t, _, set) = v.access else {
                         return Err(Self::not_settable(vr, v));
                     };
                     inst.check_parameter_settable(vr, v)?;
