@@ -501,14 +501,12 @@ fn comments_cite_the_specification_in_the_repository() {
     );
 }
 
-/// Each `docs/model.md, "<title>"` in a comment names a section of it.
+/// Each citation of the specification in a comment (the file name, a comma
+/// and the section title in double quotes) names a section of it.
 #[test]
 fn citations_of_the_specification_name_its_sections() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let Ok(spec) = fs::read_to_string(root.join("docs/model.md")) else {
-        eprintln!("docs/model.md is not there yet: nothing to check the citations against");
-        return;
-    };
+    let spec = fs::read_to_string(root.join("docs/model.md")).expect("docs/model.md");
     let titles: BTreeSet<&str> = spec
         .lines()
         .filter_map(|l| l.strip_prefix("## "))
