@@ -2,13 +2,21 @@
 //! cycles and runs every test suite.
 
 mod demo;
+mod digest;
 mod docs;
 mod dp_cli;
+mod elf;
 mod host;
+mod library;
+mod licenses;
+mod macho;
+mod merge;
 mod model_xml;
 mod package;
+mod platform;
 mod report;
 mod test_runner;
+mod tools;
 mod workspace;
 
 use std::process::ExitCode;

@@ -1,23 +1,35 @@
-//! `cargo xtask fmu`: builds the cdylib and packs `target/fmu/phhs.fmu`.
+//! `cargo xtask fmu`: builds the library of this platform and packs
+//! `target/fmu/phhs.fmu`; `--binary-only` stops at the library (one CI job
+//! per platform), `--merge` packs the libraries of several platforms into
+//! one FMU ([`crate::merge`]).
 //!
-//! The archive is reproducible: the library is built with the build paths
-//! remapped, and the zip has a fixed entry order, timestamp, permissions and
-//! compression level, so two builds of one commit are byte-identical.
+//! The FMU holds the stripped library (its debug info stays in
+//! `target/fmu/`, [`crate::library`]), the description, the documentation
+//! page and the licence texts of everything compiled into the library
+//! ([`crate::licenses`]). The archive is reproducible: the library is built
+//! with the build paths remapped, and the zip has a fixed entry order,
+//! timestamp, permissions and compression level, so two builds of one
+//! commit are byte-identical, also from clones in different directories.
 
 use std::fs;
 use std::io::{Cursor, Write};
 use std::path::{Path, PathBuf};
 
-use sha2::{Digest, Sha256};
 use zip::write::SimpleFileOptions;
 use zip::{CompressionMethod, DateTime, ZipWriter};
 
+use crate::digest::sha256_hex;
 use crate::docs;
+use crate::elf;
+use crate::library;
+use crate::licenses;
+use crate::merge;
+use crate::platform::{Format, Platform};
 use crate::workspace::{self, display};
 
 /// Where the committed description lives, relative to the workspace root.
 pub const DESCRIPTION_PATH: &str = "modelDescription/modelDescription.xml";
-/// Path of the shared library inside the FMU.
+/// Path of the linux64 library inside the FMU (what the demo loads).
 pub const BINARY_ENTRY: &str = "binaries/linux64/phhs.so";
 pub const DESCRIPTION_ENTRY: &str = "modelDescription.xml";
 pub const DOCUMENTATION_ENTRY: &str = "documentation/index.html";
@@ -45,35 +57,112 @@ impl BuiltFmu {
 
 pub fn run(args: &[String]) -> Result<(), String> {
     let mut write_description = false;
-    for arg in args {
+    let mut binary_only = false;
+    let mut merge_dirs: Option<Vec<PathBuf>> = None;
+    let mut out: Option<PathBuf> = None;
+    let mut renames = Vec::new();
+    let mut args = args.iter();
+    while let Some(arg) = args.next() {
         match arg.as_str() {
             "--write-description" => write_description = true,
+            "--binary-only" => binary_only = true,
+            "--merge" => merge_dirs = Some(Vec::new()),
+            "--out" => out = Some(workspace::root().join(value(args.next(), "--out")?)),
+            "--rename" => renames.push(merge::Rename::parse(value(args.next(), "--rename")?)?),
+            dir if !dir.starts_with("--") && merge_dirs.is_some() => {
+                if let Some(dirs) = merge_dirs.as_mut() {
+                    dirs.push(workspace::root().join(dir));
+                }
+            }
             other => return Err(format!("fmu: unknown option `{other}`")),
         }
+    }
+    if let Some(dirs) = merge_dirs {
+        let out = out.unwrap_or_else(|| workspace::fmu_dir().join("merged").join("phhs.fmu"));
+        return merge::run(&dirs, &renames, &out).map(|built| built.print());
+    }
+    if !renames.is_empty() {
+        return Err("fmu: --rename belongs to --merge".into());
+    }
+    if binary_only {
+        let platform = Platform::host()?;
+        let out = out.unwrap_or_else(|| binary_dir(&platform));
+        let artefact = build_binary(&platform, &out, write_description)?;
+        println!("library: {}", display(&artefact.library.stripped));
+        println!("debug:   {}", display(&artefact.library.debug));
+        return Ok(());
+    }
+    if out.is_some() {
+        return Err("fmu: --out belongs to --binary-only or --merge".into());
     }
     build(write_description)?.print();
     Ok(())
 }
 
-/// Builds the library, checks (or rewrites) the committed description and
-/// packs the FMU.
-pub fn build(write_description: bool) -> Result<BuiltFmu, String> {
-    check_platform()?;
+fn value<'a>(arg: Option<&'a String>, option: &str) -> Result<&'a str, String> {
+    arg.map(String::as_str)
+        .ok_or_else(|| format!("fmu: {option} needs a value"))
+}
+
+/// `target/fmu/binary/<folder>/`, where `--binary-only` writes.
+pub fn binary_dir(platform: &Platform) -> PathBuf {
+    workspace::fmu_dir().join("binary").join(platform.folder)
+}
+
+/// One platform's build: the description it was built with, the stripped
+/// library under `binaries/<folder>/` and the debug info under `debug/`.
+pub struct Artefact {
+    pub dir: PathBuf,
+    pub library: library::Library,
+}
+
+/// Builds this platform's library into the artefact folder `out`.
+pub fn build_binary(
+    platform: &Platform,
+    out: &Path,
+    write_description: bool,
+) -> Result<Artefact, String> {
     let description = phhs::description::model_description_xml();
     // Checked before the long build, so drift is reported at once.
     sync_description(&workspace::root(), &description, write_description)?;
-    let library_path = build_library()?;
-    let library = fs::read(&library_path)
-        .map_err(|err| format!("cannot read {}: {err}", library_path.display()))?;
-    let documentation = docs::index_html();
-    let entries = [
-        Entry::file(DESCRIPTION_ENTRY, description.as_bytes()),
-        Entry::library(BINARY_ENTRY, &library),
-        Entry::file(DOCUMENTATION_ENTRY, documentation.as_bytes()),
-    ];
-    let archive = pack(&entries)?;
+    if out.exists() {
+        fs::remove_dir_all(out).map_err(|err| format!("cannot clear {}: {err}", display(out)))?;
+    }
+    fs::create_dir_all(out).map_err(|err| format!("cannot create {}: {err}", display(out)))?;
+    fs::write(out.join(DESCRIPTION_ENTRY), &description)
+        .map_err(|err| format!("cannot write the description into {}: {err}", display(out)))?;
+    let library = library::build(platform, out)?;
+    Ok(Artefact {
+        dir: out.to_path_buf(),
+        library,
+    })
+}
+
+/// Builds this platform's library, checks (or rewrites) the committed
+/// description and packs `target/fmu/phhs.fmu`, with the library in the
+/// folder FMI 2.0 importers on this platform look in; the debug info is
+/// copied beside it (`target/fmu/phhs.so.debug` on Linux).
+pub fn build(write_description: bool) -> Result<BuiltFmu, String> {
+    let platform = Platform::host()?;
+    let artefact = build_binary(&platform, &binary_dir(&platform), write_description)?;
+    let library = &artefact.library;
+    let debug_copy = workspace::fmu_dir().join(platform.debug_name());
+    copy_path(&library.debug, &debug_copy)?;
+    let description = read_description(&artefact.dir)?;
+    let binary = fs::read(&library.stripped)
+        .map_err(|err| format!("cannot read {}: {err}", display(&library.stripped)))?;
+    let entry = format!("binaries/{}/{}", fmi2_folder(&platform), platform.fmu_library_name());
+    let crates = licenses::library_crates(&[platform.rust_target])?;
+    let license_files = licenses::entries(&crates)?;
+    let archive = pack_fmu(&description, &[(entry, binary.clone())], &license_files)?;
     let path = workspace::fmu_dir().join("phhs.fmu");
     write_atomically(&path, &archive)?;
+    println!("library: {} bytes (stripped), {}", binary.len(), display(&library.stripped));
+    println!("debug:   {} bytes, {}", path_size(&debug_copy), display(&debug_copy));
+    if platform.format == Format::Elf {
+        print_elf_needs(&binary)?;
+    }
+    println!("licences: {}", licenses::describe(&crates));
     Ok(BuiltFmu {
         path,
         size_bytes: archive.len() as u64,
@@ -81,11 +170,76 @@ pub fn build(write_description: bool) -> Result<BuiltFmu, String> {
     })
 }
 
-fn check_platform() -> Result<(), String> {
-    if cfg!(all(target_os = "linux", target_arch = "x86_64")) {
+/// The FMI 2.0 folder of a one-platform FMU: where FMI 2.0 importers on
+/// that platform look (fmpy's `fmpy.platform`: linux64 and darwin64 on ARM
+/// hosts too).
+pub fn fmi2_folder(platform: &Platform) -> &'static str {
+    match platform.format {
+        Format::Elf => "linux64",
+        Format::MachO => crate::platform::DARWIN64,
+        Format::Pe => "win64",
+    }
+}
+
+fn print_elf_needs(library: &[u8]) -> Result<(), String> {
+    let info = elf::read(library)?;
+    let glibc = elf::highest_glibc(&info.version_needs)
+        .map_or("none".to_string(), |(major, minor)| format!("GLIBC_{major}.{minor}"));
+    println!("needs:   {} (highest {glibc})", info.needed.join(", "));
+    Ok(())
+}
+
+pub fn read_description(dir: &Path) -> Result<String, String> {
+    let path = dir.join(DESCRIPTION_ENTRY);
+    fs::read_to_string(&path).map_err(|err| format!("cannot read {}: {err}", display(&path)))
+}
+
+/// Packs an FMU: the description, the libraries (sorted by entry name), the
+/// documentation page and the licence files, in that order.
+pub fn pack_fmu(
+    description: &str,
+    libraries: &[(String, Vec<u8>)],
+    license_files: &[licenses::LicenseEntry],
+) -> Result<Vec<u8>, String> {
+    let documentation = docs::index_html();
+    let mut libraries: Vec<&(String, Vec<u8>)> = libraries.iter().collect();
+    libraries.sort_by(|a, b| a.0.cmp(&b.0));
+    let mut entries = vec![Entry::file(DESCRIPTION_ENTRY, description.as_bytes())];
+    entries.extend(libraries.iter().map(|(name, bytes)| Entry::library(name, bytes)));
+    entries.push(Entry::file(DOCUMENTATION_ENTRY, documentation.as_bytes()));
+    entries.extend(
+        license_files
+            .iter()
+            .map(|file| Entry::file(&file.name, &file.contents)),
+    );
+    pack(&entries)
+}
+
+fn path_size(path: &Path) -> u64 {
+    if path.is_dir() {
+        fs::read_dir(path)
+            .map(|entries| entries.flatten().map(|e| path_size(&e.path())).sum())
+            .unwrap_or(0)
+    } else {
+        fs::metadata(path).map(|m| m.len()).unwrap_or(0)
+    }
+}
+
+/// Copies a file or a folder (a `.dSYM` bundle) to `to`, replacing it.
+fn copy_path(from: &Path, to: &Path) -> Result<(), String> {
+    if from.is_dir() {
+        let _ = fs::remove_dir_all(to);
+        fs::create_dir_all(to).map_err(|err| format!("cannot create {}: {err}", display(to)))?;
+        let entries =
+            fs::read_dir(from).map_err(|err| format!("cannot list {}: {err}", display(from)))?;
+        for entry in entries.flatten() {
+            copy_path(&entry.path(), &to.join(entry.file_name()))?;
+        }
         Ok(())
     } else {
-        Err("the FMU is packaged for linux64 only; build it on x86_64 Linux".into())
+        fs::copy(from, to)
+            .map(|_| ())
+            .map_err(|err| format!("cannot copy {} to {}: {err}", display(from), display(to)))
     }
 }
 
@@ -136,59 +290,6 @@ fn first_difference(committed: &str, generated: &str) -> String {
     "the files differ only in their line endings".to_string()
 }
 
-/// Builds the cdylib in its own target directory with the build paths
-/// remapped, so the library does not depend on where the clone lives and the
-/// flags do not invalidate the xtask's own build.
-fn build_library() -> Result<PathBuf, String> {
-    let target_dir = workspace::fmu_dir().join("cargo-target");
-    let mut command = workspace::cargo();
-    command
-        .args([
-            "build",
-            "--release",
-            "--package",
-            "phhs",
-            "--lib",
-            "--target-dir",
-        ])
-        .arg(&target_dir)
-        .env_remove("RUSTFLAGS")
-        .env(
-            "CARGO_ENCODED_RUSTFLAGS",
-            remap_flags(&target_dir).join("\x1f"),
-        );
-    println!("building the FMU library: cargo build --release --package phhs --lib");
-    workspace::run_checked(&mut command, "cargo build of the FMU library")?;
-    let library = target_dir.join("release").join("libphhs.so");
-    if library.is_file() {
-        Ok(library)
-    } else {
-        Err(format!("cargo did not produce {}", library.display()))
-    }
-}
-
-/// `--remap-path-prefix` flags for the workspace, its target directory and
-/// the cargo home (crate sources); the last matching prefix wins, so the more
-/// specific target directory comes after the workspace.
-fn remap_flags(target_dir: &Path) -> Vec<String> {
-    let mut prefixes = vec![(workspace::root(), "/phhs".to_string())];
-    if let Some(home) = cargo_home() {
-        prefixes.push((home, "/cargo".to_string()));
-    }
-    prefixes.push((target_dir.to_path_buf(), "/phhs-target".to_string()));
-    prefixes
-        .into_iter()
-        .map(|(from, to)| format!("--remap-path-prefix={}={to}", from.display()))
-        .collect()
-}
-
-fn cargo_home() -> Option<PathBuf> {
-    match std::env::var_os("CARGO_HOME") {
-        Some(home) if !home.is_empty() => Some(PathBuf::from(home)),
-        _ => std::env::var_os("HOME").map(|home| PathBuf::from(home).join(".cargo")),
-    }
-}
-
 /// One file of the archive.
 pub struct Entry<'a> {
     pub name: &'a str,
@@ -235,7 +336,7 @@ pub fn pack(entries: &[Entry]) -> Result<Vec<u8>, String> {
     Ok(cursor.into_inner())
 }
 
-fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), String> {
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), String> {
     let dir = path.parent().expect("the FMU path has a directory");
     fs::create_dir_all(dir).map_err(|err| format!("cannot create {}: {err}", dir.display()))?;
     let partial = path.with_extension("fmu.partial");
@@ -243,13 +344,6 @@ fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), String> {
         .map_err(|err| format!("cannot write {}: {err}", partial.display()))?;
     fs::rename(&partial, path)
         .map_err(|err| format!("cannot move the FMU to {}: {err}", display(path)))
-}
-
-pub fn sha256_hex(bytes: &[u8]) -> String {
-    Sha256::digest(bytes)
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect()
 }
 
 #[cfg(test)]

@@ -5,7 +5,7 @@ use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use crate::package;
+use crate::digest::sha256_hex;
 
 /// The workspace root (the `phhs` package), one level above this crate.
 pub fn root() -> PathBuf {
@@ -26,6 +26,12 @@ pub fn target_dir() -> PathBuf {
 /// `target/fmu/`, where the FMU and everything made for it go.
 pub fn fmu_dir() -> PathBuf {
     target_dir().join("fmu")
+}
+
+/// `target/tools/`, where the build tools the xtask installs on first use
+/// live (zig, cargo-zigbuild, actionlint).
+pub fn tools_dir() -> PathBuf {
+    target_dir().join("tools")
 }
 
 /// The cargo that runs this xtask, so nested builds use the same toolchain.
@@ -81,6 +87,16 @@ pub fn python_venv(
     stamp_name: &str,
     prefix: &str,
 ) -> Result<PathBuf, String> {
+    python_venv_at(&target_dir().join("venv"), requirements, stamp_name, prefix)
+}
+
+/// [`python_venv`] for the venv at `venv`.
+pub fn python_venv_at(
+    venv: &Path,
+    requirements: &[PathBuf],
+    stamp_name: &str,
+    prefix: &str,
+) -> Result<PathBuf, String> {
     let mut fingerprint = Vec::new();
     for file in requirements {
         let bytes =
@@ -88,16 +104,15 @@ pub fn python_venv(
         fingerprint.extend_from_slice(display(file).as_bytes());
         fingerprint.extend_from_slice(&bytes);
     }
-    let venv = target_dir().join("venv");
     let python = venv.join("bin").join("python");
     if !python.is_file() {
-        println!("{prefix} creating the Python venv {}", display(&venv));
+        println!("{prefix} creating the Python venv {}", display(venv));
         let mut command = Command::new("python3");
-        command.args(["-m", "venv"]).arg(&venv);
+        command.args(["-m", "venv"]).arg(venv);
         run_checked(&mut command, "python3 -m venv (is python3-venv installed?)")?;
     }
     let stamp = venv.join(stamp_name);
-    let wanted = package::sha256_hex(&fingerprint);
+    let wanted = sha256_hex(&fingerprint);
     if fs::read_to_string(&stamp).ok().as_deref() != Some(wanted.as_str()) {
         let mut command = Command::new(&python);
         command.args(["-m", "pip", "install", "--disable-pip-version-check", "-q"]);
