@@ -34,6 +34,8 @@ pub struct Crate {
     pub license_file: Option<String>,
     /// `registry+...` for crates.io crates, `None` for path crates.
     pub source: Option<String>,
+    /// Its normal dependencies, as `name@version`, sorted.
+    pub dependencies: Vec<String>,
 }
 
 impl Crate {
@@ -145,10 +147,21 @@ fn crates_of(metadata: &Metadata, root_name: &str) -> Result<Vec<Crate>, String>
             }
         }
     }
+    let name_at_version = |id: &str| {
+        let p = packages[id];
+        format!("{}@{}", p.name, p.version)
+    };
     let mut crates: Vec<Crate> = seen
         .into_iter()
         .map(|id| {
             let p = packages[id];
+            let mut dependencies: Vec<String> = nodes[id]
+                .deps
+                .iter()
+                .filter(|d| d.dep_kinds.iter().any(|k| k.kind.is_none()))
+                .map(|d| name_at_version(&d.pkg))
+                .collect();
+            dependencies.sort();
             Crate {
                 name: p.name.clone(),
                 version: p.version.clone(),
@@ -163,6 +176,7 @@ fn crates_of(metadata: &Metadata, root_name: &str) -> Result<Vec<Crate>, String>
                     .unwrap_or_default(),
                 license_file: p.license_file.clone(),
                 source: p.source.clone(),
+                dependencies,
             }
         })
         .collect();
@@ -297,20 +311,28 @@ fn index_text(rows: &[IndexRow]) -> String {
     text
 }
 
+/// What the toolchain's rustc prints for `arg`.
+fn ask_rustc(arg: &str) -> Result<String, String> {
+    let rustc = std::env::var_os("RUSTC").unwrap_or_else(|| "rustc".into());
+    let output = Command::new(&rustc)
+        .arg(arg)
+        .current_dir(workspace::root())
+        .output()
+        .map_err(|err| format!("cannot run rustc {arg}: {err}"))?;
+    Ok(String::from_utf8_lossy(&output.stdout).trim().to_string())
+}
+
+/// The version of the rustc that builds the library (`1.95.0`).
+pub fn rust_version() -> Result<String, String> {
+    let version = ask_rustc("--version")?;
+    Ok(version.split_whitespace().nth(1).unwrap_or("unknown").to_string())
+}
+
 /// The Rust standard library's copyright notices, from the toolchain that
 /// builds the FMU (`share/doc/rust/COPYRIGHT-library.html`, part of rustc).
 fn rust_standard_library() -> Result<(IndexRow, LicenseEntry), String> {
-    let rustc = std::env::var_os("RUSTC").unwrap_or_else(|| "rustc".into());
-    let ask = |arg: &str| -> Result<String, String> {
-        let output = Command::new(&rustc)
-            .arg(arg)
-            .output()
-            .map_err(|err| format!("cannot run rustc {arg}: {err}"))?;
-        Ok(String::from_utf8_lossy(&output.stdout).trim().to_string())
-    };
-    let version = ask("--version")?;
-    let version = version.split_whitespace().nth(1).unwrap_or("unknown").to_string();
-    let sysroot = PathBuf::from(ask("--print=sysroot")?);
+    let version = rust_version()?;
+    let sysroot = PathBuf::from(ask_rustc("--print=sysroot")?);
     let file = sysroot.join("share/doc/rust/COPYRIGHT-library.html");
     let contents = fs::read(&file).map_err(|err| {
         format!("cannot read the Rust standard library's notices {}: {err}", file.display())
@@ -401,6 +423,8 @@ mod tests {
         let crates = crates_of(&metadata(SAMPLE), "phhs").unwrap();
         let names: Vec<&str> = crates.iter().map(|c| c.name.as_str()).collect();
         assert_eq!(names, ["digest", "phhs", "sha2"]);
+        assert_eq!(crates[1].dependencies, ["sha2@0.10.9"]);
+        assert_eq!(crates[2].dependencies, ["digest@0.10.7"]);
         let digest = &crates[0];
         assert_eq!(digest.license, "see LICENSE.txt");
         assert_eq!(digest.license_file.as_deref(), Some("LICENSE.txt"));
@@ -434,6 +458,7 @@ mod tests {
             dir: dir.to_path_buf(),
             license_file: None,
             source: None,
+            dependencies: Vec::new(),
         };
         assert_eq!(license_files(&krate("with", &with)).unwrap(), [with.join("LICENSE-MIT")]);
         let err = match entries(&[krate("with", &with), krate("bare", &without)]) {

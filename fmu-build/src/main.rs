@@ -14,7 +14,9 @@ mod merge;
 mod model_xml;
 mod package;
 mod platform;
+mod release;
 mod report;
+mod sbom;
 mod test_runner;
 mod tools;
 mod workspace;
@@ -28,6 +30,12 @@ commands:
   fmu [--write-description]   build target/fmu/phhs.fmu; fails if modelDescription/
                               modelDescription.xml differs from the generator, unless
                               --write-description rewrites it
+      --binary-only [--out DIR]
+                              build this platform's library only, into target/fmu/
+                              binary/<platform>/ (one release job per platform)
+      --merge DIR... [--out FILE] [--rename FROM=TO]
+                              pack the libraries of several --binary-only folders into
+                              one FMU (default target/fmu/merged/phhs.fmu)
   demo [--verbose]            build the FMU, load it through its FMI 2.0 ABI and run it
                               on UDDS and JP 10-15 with the fixed rule, dpSchedule and
                               dpPolicy, printing the comparison; fails if a run departs
@@ -38,6 +46,10 @@ commands:
   report [--quick]            build the FMU and regenerate the paper's results with it
                               (fmpy) in target/report/ (--out DIR elsewhere; --quick:
                               the short CI variant)
+  release [--fmu FILE] [--out DIR]
+                              build the FMU (or take FILE) and write the release bundle
+                              to target/release-bundle/: phhs-<version>.fmu, its .sha256,
+                              the CycloneDX SBOM, the cross-check reference results
   dp --cycle FILE [...]       the DP optimiser on a drive cycle (--help for its options);
      --bake | --check | --compare   write / verify data/tables/, compare strategies
   readme-table                print the variable table in Markdown, for README.md
@@ -54,6 +66,7 @@ fn main() -> ExitCode {
         "demo" => demo::run(rest),
         "test" => test_runner::run(rest),
         "report" => report::run(rest),
+        "release" => release::run(rest),
         "dp" => dp_cli::run(rest),
         "readme-table" => docs::print_readme_table(rest),
         "help" | "--help" | "-h" => {

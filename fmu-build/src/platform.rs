@@ -158,9 +158,68 @@ impl Platform {
     }
 }
 
+/// The Rust targets whose code a library holds, read from its headers: an
+/// ELF's `e_machine`, a Mach-O file's CPU types (two in a universal one), a
+/// PE file's machine.
+pub fn rust_targets_of(library: &[u8]) -> Result<Vec<&'static str>, String> {
+    let u16_le = |at: usize| library.get(at..at + 2).map(|b| u16::from_le_bytes([b[0], b[1]]));
+    if library.starts_with(b"\x7fELF") {
+        return match u16_le(0x12) {
+            Some(0x3e) => Ok(vec![LINUX64.rust_target]),
+            Some(0xb7) => Ok(vec![AARCH64_LINUX.rust_target]),
+            machine => Err(format!("an ELF library for machine {machine:?}")),
+        };
+    }
+    if library.starts_with(b"MZ") {
+        let pe = library
+            .get(0x3c..0x40)
+            .map(|b| u32::from_le_bytes(b.try_into().expect("4 bytes")) as usize);
+        return match pe.and_then(|at| Some((library.get(at..at + 4)?, u16_le(at + 4)?))) {
+            Some((b"PE\0\0", 0x8664)) => Ok(vec![WIN64.rust_target]),
+            _ => Err("a PE library for another machine".into()),
+        };
+    }
+    let cpus = match crate::macho::slices(library) {
+        Ok(slices) => slices.into_iter().map(|(cpu, _)| cpu).collect(),
+        Err(_) => vec![crate::macho::thin_cpu(library)?.0],
+    };
+    cpus.into_iter()
+        .map(|cpu| match cpu {
+            crate::macho::CPU_TYPE_X86_64 => Ok(X86_64_DARWIN.rust_target),
+            crate::macho::CPU_TYPE_ARM64 => Ok(AARCH64_DARWIN.rust_target),
+            other => Err(format!("a Mach-O slice for CPU type {other:#x}")),
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_headers_tell_the_targets() {
+        let mut elf = b"\x7fELF\x02\x01\x01".to_vec();
+        elf.resize(0x14, 0);
+        elf[0x12] = 0x3e;
+        assert_eq!(rust_targets_of(&elf).unwrap(), [LINUX64.rust_target]);
+        elf[0x12] = 0xb7;
+        assert_eq!(rust_targets_of(&elf).unwrap(), [AARCH64_LINUX.rust_target]);
+        let mut pe = b"MZ".to_vec();
+        pe.resize(0x80, 0);
+        pe[0x3c] = 0x40;
+        pe[0x40..0x44].copy_from_slice(b"PE\0\0");
+        pe[0x44..0x46].copy_from_slice(&0x8664u16.to_le_bytes());
+        assert_eq!(rust_targets_of(&pe).unwrap(), [WIN64.rust_target]);
+        use crate::macho::{testing::thin, universal, CPU_TYPE_ARM64, CPU_TYPE_X86_64};
+        let intel = thin(CPU_TYPE_X86_64, b"x");
+        let arm = thin(CPU_TYPE_ARM64, b"a");
+        assert_eq!(rust_targets_of(&arm).unwrap(), [AARCH64_DARWIN.rust_target]);
+        assert_eq!(
+            rust_targets_of(&universal(&[&intel, &arm]).unwrap()).unwrap(),
+            [X86_64_DARWIN.rust_target, AARCH64_DARWIN.rust_target]
+        );
+        assert!(rust_targets_of(b"#!/bin/sh").is_err());
+    }
 
     #[test]
     fn each_host_builds_one_platform() {
