@@ -23,7 +23,6 @@ use crate::workspace::{self, display};
 
 /// A stripped library and its debug info.
 pub struct Library {
-    pub platform: Platform,
     pub stripped: PathBuf,
     pub debug: PathBuf,
 }
@@ -46,7 +45,6 @@ pub fn build(platform: &Platform, out: &Path) -> Result<Library, String> {
         check_elf(&stripped, &debug)?;
     }
     Ok(Library {
-        platform: *platform,
         stripped,
         debug,
     })

@@ -15,6 +15,7 @@ mod model_xml;
 mod package;
 mod platform;
 mod release;
+mod release_checks;
 mod report;
 mod sbom;
 mod test_runner;
@@ -40,9 +41,10 @@ commands:
                               on UDDS and JP 10-15 with the fixed rule, dpSchedule and
                               dpPolicy, printing the comparison; fails if a run departs
                               from the optimiser's or its energy balance does not close
-  test [--quick]              run every test: cargo test --workspace, the FMU build and
-                              the Python suites in tests/python (--quick: Rust unit
-                              tests only instead of the whole workspace)
+  test [--quick]              run every test: cargo test --workspace, the FMU build, the
+                              robustness and release checks and the Python suites in
+                              tests/python (--quick: Rust unit tests, the FMU build
+                              and the Python suites only)
   report [--quick]            build the FMU and regenerate the paper's results with it
                               (fmpy) in target/report/ (--out DIR elsewhere; --quick:
                               the short CI variant)
@@ -50,6 +52,8 @@ commands:
                               build the FMU (or take FILE) and write the release bundle
                               to target/release-bundle/: phhs-<version>.fmu, its .sha256,
                               the CycloneDX SBOM, the cross-check reference results
+     --checks                 the release checks of `test` alone (glibc baseline,
+                              licences, reproducibility, merge, actionlint, bundle)
   dp --cycle FILE [...]       the DP optimiser on a drive cycle (--help for its options);
      --bake | --check | --compare   write / verify data/tables/, compare strategies
   readme-table                print the variable table in Markdown, for README.md

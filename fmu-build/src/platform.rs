@@ -151,11 +151,6 @@ impl Platform {
             Format::Pe => "phhs.pdb",
         }
     }
-
-    /// The library's path inside the FMU.
-    pub fn binary_entry(&self) -> String {
-        format!("binaries/{}/{}", self.folder, self.fmu_library_name())
-    }
 }
 
 /// The Rust targets whose code a library holds, read from its headers: an
@@ -234,9 +229,8 @@ mod tests {
 
     #[test]
     fn names_follow_the_fmi_rules() {
-        assert_eq!(LINUX64.binary_entry(), "binaries/linux64/phhs.so");
-        assert_eq!(WIN64.binary_entry(), "binaries/win64/phhs.dll");
-        assert_eq!(AARCH64_LINUX.binary_entry(), "binaries/aarch64-linux/phhs.so");
+        assert_eq!(LINUX64.fmu_library_name(), "phhs.so");
+        assert_eq!(WIN64.fmu_library_name(), "phhs.dll");
         assert_eq!(X86_64_DARWIN.fmu_library_name(), "phhs.dylib");
         assert_eq!(WIN64.cargo_library_name(), "phhs.dll");
         assert_eq!(AARCH64_DARWIN.cargo_library_name(), "libphhs.dylib");

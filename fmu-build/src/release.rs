@@ -33,6 +33,9 @@ const EXPORTING_TOOL: &str = "phhs-fmu";
 const CYCLE: &str = "data/cycles/udds.csv";
 
 pub fn run(args: &[String]) -> Result<(), String> {
+    if args == ["--checks"] {
+        return checks();
+    }
     let mut fmu: Option<PathBuf> = None;
     let mut out = workspace::target_dir().join("release-bundle");
     let mut args = args.iter();
@@ -58,6 +61,21 @@ pub fn run(args: &[String]) -> Result<(), String> {
         println!("  {}", display(&file));
     }
     Ok(())
+}
+
+/// `cargo xtask release --checks`: the release phase of `cargo xtask test`
+/// alone, on a fresh build of the FMU.
+fn checks() -> Result<(), String> {
+    let fmu = package::build(false)?;
+    fmu.print();
+    let python = reference_python()?;
+    let mut failures = Vec::new();
+    crate::release_checks::run(&fmu, &python, &mut failures);
+    if failures.is_empty() {
+        Ok(())
+    } else {
+        Err(format!("{} release checks failed", failures.len()))
+    }
 }
 
 /// The files of the FMU archive `bytes`: name -> contents.

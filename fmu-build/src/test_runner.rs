@@ -5,7 +5,8 @@
 //!    `target/venv` kept in step with `tests/python/requirements.txt`.
 //!
 //! Between 2 and 3 (not with `--quick`), the robustness checks that need
-//! their own build: the panic test, valgrind memcheck and a short fuzz run.
+//! their own build: the panic test, valgrind memcheck and a short fuzz run;
+//! then the release checks of the FMU ([`crate::release_checks`]).
 //!
 //! Each phase prints its result; pytest runs last so that its summary line is
 //! the last line printed, which is what CI reads.
@@ -16,6 +17,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
 use crate::package;
+use crate::release_checks;
 use crate::workspace::{self, display};
 
 /// Passed, failed and ignored test counts.
@@ -69,11 +71,14 @@ pub fn run(args: &[String]) -> Result<(), String> {
         ),
     }
 
+    let python_dir = workspace::root().join("tests").join("python");
     if !quick {
         robustness(&mut failures);
+        if let Ok(built) = &fmu {
+            release_phase(built, &python_dir, &mut failures);
+        }
     }
 
-    let python_dir = workspace::root().join("tests").join("python");
     let python_ok = if !has_python_tests(&python_dir) {
         println!(
             "[3/3] pytest: skipped: {} has no tests yet",
@@ -127,6 +132,17 @@ fn robustness(failures: &mut Vec<String>) {
             Ok(status) => fail(failures, format!("[robust] {what}: FAILED ({status})")),
             Err(err) => fail(failures, format!("[robust] {what}: FAILED to start: {err}")),
         }
+    }
+}
+
+/// The release checks, with the Python suite's venv for fmpy.
+fn release_phase(fmu: &package::BuiltFmu, python_dir: &Path, failures: &mut Vec<String>) {
+    match prepare_venv(python_dir) {
+        Ok(python) => release_checks::run(fmu, &python, failures),
+        Err(message) => fail(
+            failures,
+            format!("[release] FAILED to set up the Python environment: {message}"),
+        ),
     }
 }
 

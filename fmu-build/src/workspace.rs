@@ -7,12 +7,20 @@ use std::process::Command;
 
 use crate::digest::sha256_hex;
 
-/// The workspace root (the `phhs` package), one level above this crate.
+/// Names another copy of the workspace for the xtask to build instead of
+/// its own (the reproducibility check builds a copy at another path).
+pub const ROOT_OVERRIDE_VAR: &str = "PHHS_WORKSPACE_ROOT";
+
+/// The workspace root (the `phhs` package), one level above this crate, or
+/// the copy named by [`ROOT_OVERRIDE_VAR`].
 pub fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .expect("fmu-build lives inside the workspace")
-        .to_path_buf()
+    match std::env::var_os(ROOT_OVERRIDE_VAR) {
+        Some(dir) if !dir.is_empty() => PathBuf::from(dir),
+        _ => Path::new(env!("CARGO_MANIFEST_DIR"))
+            .parent()
+            .expect("fmu-build lives inside the workspace")
+            .to_path_buf(),
+    }
 }
 
 /// `target/` of the workspace, honouring `CARGO_TARGET_DIR`.

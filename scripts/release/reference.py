@@ -34,6 +34,7 @@ import numpy as np
 
 import fmpy
 from fmpy.cross_check import validate_vendor_repo
+from fmpy.validation import validate_fmu as fmpy_validate_fmu
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "tests" / "python"))
@@ -181,7 +182,7 @@ def compare(args) -> list[str]:
 
 
 def validate_fmu(args) -> list[str]:
-    problems = [f"{args.fmu}: {p}" for p in fmpy.validate_fmu(args.fmu)]
+    problems = [f"{args.fmu}: {p}" for p in fmpy_validate_fmu(args.fmu)]
     platforms = fmpy.supported_platforms(args.fmu)
     problems += [f"{args.fmu}: fmpy finds no {name} binary (it sees {platforms})" for name in args.platform if name not in platforms]
     if not problems:
