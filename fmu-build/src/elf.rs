@@ -108,7 +108,10 @@ impl Reader<'_> {
     /// The NUL-terminated string at `table + index`.
     fn string(&self, table: usize, index: usize) -> Result<String, String> {
         let start = table.checked_add(index).ok_or("string offset overflows")?;
-        let rest = self.0.get(start..).ok_or("a string lies outside the file")?;
+        let rest = self
+            .0
+            .get(start..)
+            .ok_or("a string lies outside the file")?;
         let end = rest
             .iter()
             .position(|&b| b == 0)
@@ -244,9 +247,9 @@ pub fn baseline_problems(info: &ElfInfo) -> Vec<String> {
                 GLIBC_BASELINE.0, GLIBC_BASELINE.1
             )),
             Some(_) => {}
-            None if version.starts_with("GLIBC_") => {
-                problems.push(format!("needs {version} from {library}, a private glibc interface"))
-            }
+            None if version.starts_with("GLIBC_") => problems.push(format!(
+                "needs {version} from {library}, a private glibc interface"
+            )),
             None => {}
         }
     }
@@ -282,8 +285,16 @@ pub mod testing {
 
         /// Adds a section; `link` is the index of another section (the null
         /// section is 0, the first added section 1).
-        pub fn section(mut self, name: &str, kind: u32, data: Vec<u8>, link: u32, info: u32) -> Self {
-            self.sections.push((name.to_string(), kind, data, link, info));
+        pub fn section(
+            mut self,
+            name: &str,
+            kind: u32,
+            data: Vec<u8>,
+            link: u32,
+            info: u32,
+        ) -> Self {
+            self.sections
+                .push((name.to_string(), kind, data, link, info));
             self
         }
 
@@ -302,23 +313,24 @@ pub mod testing {
             out[4] = 2;
             out[5] = 1;
             let mut headers = vec![[0u8; 64]];
-            let mut push = |out: &mut Vec<u8>, name: u32, kind: u32, data: &[u8], link: u32, info: u32| {
-                let offset = out.len() as u64;
-                out.extend_from_slice(data);
-                let mut h = [0u8; 64];
-                h[0..4].copy_from_slice(&name.to_le_bytes());
-                h[4..8].copy_from_slice(&kind.to_le_bytes());
-                h[24..32].copy_from_slice(&offset.to_le_bytes());
-                h[32..40].copy_from_slice(&(data.len() as u64).to_le_bytes());
-                h[40..44].copy_from_slice(&link.to_le_bytes());
-                h[44..48].copy_from_slice(&info.to_le_bytes());
-                headers.push(h);
-            };
+            let mut push =
+                |out: &mut Vec<u8>, name: u32, kind: u32, data: &[u8], link: u32, info: u32| {
+                    let offset = out.len() as u64;
+                    out.extend_from_slice(data);
+                    let mut h = [0u8; 64];
+                    h[0..4].copy_from_slice(&name.to_le_bytes());
+                    h[4..8].copy_from_slice(&kind.to_le_bytes());
+                    h[24..32].copy_from_slice(&offset.to_le_bytes());
+                    h[32..40].copy_from_slice(&(data.len() as u64).to_le_bytes());
+                    h[40..44].copy_from_slice(&link.to_le_bytes());
+                    h[44..48].copy_from_slice(&info.to_le_bytes());
+                    headers.push(h);
+                };
             for ((_, kind, data, link, info), name) in self.sections.iter().zip(&name_offsets) {
                 push(&mut out, *name, *kind, data, *link, *info);
             }
             push(&mut out, shstrtab_name, 3, &names, 0, 0);
-            while out.len() % 8 != 0 {
+            while !out.len().is_multiple_of(8) {
                 out.push(0);
             }
             let shoff = out.len() as u64;
@@ -393,7 +405,13 @@ mod tests {
         Builder::new()
             .section(".dynstr", 3, strtab, 0, 0)
             .section(".dynamic", SHT_DYNAMIC, dynamic, 1, 0)
-            .section(".gnu.version_r", SHT_GNU_VERNEED, verneed, 1, versions.len() as u32)
+            .section(
+                ".gnu.version_r",
+                SHT_GNU_VERNEED,
+                verneed,
+                1,
+                versions.len() as u32,
+            )
             .section(".note.gnu.build-id", SHT_NOTE, note, 0, 0)
             .section(".gnu_debuglink", 1, link, 0, 0)
             .build()
@@ -403,7 +421,10 @@ mod tests {
     fn needs_versions_build_id_and_debuglink_are_read() {
         let bytes = library(
             &["libc.so.6", "libm.so.6"],
-            &[("libc.so.6", &["GLIBC_2.2.5", "GLIBC_2.14"]), ("libm.so.6", &["GLIBC_2.2.5"])],
+            &[
+                ("libc.so.6", &["GLIBC_2.2.5", "GLIBC_2.14"]),
+                ("libm.so.6", &["GLIBC_2.2.5"]),
+            ],
         );
         let info = read(&bytes).unwrap();
         assert_eq!(info.needed, ["libc.so.6", "libm.so.6"]);
@@ -416,7 +437,10 @@ mod tests {
             ]
         );
         assert_eq!(info.build_id.as_deref(), Some("deadbeef"));
-        assert_eq!(info.debuglink, Some(("phhs.so.debug".to_string(), 0x1234_5678)));
+        assert_eq!(
+            info.debuglink,
+            Some(("phhs.so.debug".to_string(), 0x1234_5678))
+        );
         assert!(info.debug_sections.is_empty());
         assert_eq!(highest_glibc(&info.version_needs), Some((2, 14)));
         assert!(baseline_problems(&info).is_empty());

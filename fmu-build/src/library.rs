@@ -44,10 +44,7 @@ pub fn build(platform: &Platform, out: &Path) -> Result<Library, String> {
     if platform.format == Format::Elf {
         check_elf(&stripped, &debug)?;
     }
-    Ok(Library {
-        stripped,
-        debug,
-    })
+    Ok(Library { stripped, debug })
 }
 
 /// Runs the build; returns cargo's cdylib.
@@ -72,7 +69,11 @@ fn compile(platform: &Platform, target_dir: &Path) -> Result<PathBuf, String> {
     println!(
         "building the FMU library for {}: cargo {} --release --package phhs --lib --target {}",
         platform.folder,
-        if platform.linker == Linker::Zig { "zigbuild" } else { "build" },
+        if platform.linker == Linker::Zig {
+            "zigbuild"
+        } else {
+            "build"
+        },
         platform.build_target
     );
     workspace::run_checked(&mut command, "the build of the FMU library")?;
@@ -145,8 +146,13 @@ fn point_symlink(link: &Path, target: &Path) -> Result<(), String> {
         return Ok(());
     }
     let _ = fs::remove_file(link);
-    std::os::unix::fs::symlink(target, link)
-        .map_err(|err| format!("cannot link {} to {}: {err}", display(link), target.display()))
+    std::os::unix::fs::symlink(target, link).map_err(|err| {
+        format!(
+            "cannot link {} to {}: {err}",
+            display(link),
+            target.display()
+        )
+    })
 }
 
 #[cfg(not(unix))]
@@ -233,7 +239,11 @@ pub fn check_elf(stripped: &Path, debug: &Path) -> Result<(), String> {
     if problems.is_empty() {
         Ok(())
     } else {
-        Err(format!("{}:\n  {}", display(stripped), problems.join("\n  ")))
+        Err(format!(
+            "{}:\n  {}",
+            display(stripped),
+            problems.join("\n  ")
+        ))
     }
 }
 
@@ -273,7 +283,10 @@ mod tests {
     #[test]
     fn paths_inside_the_workspace_go_through_the_working_directory() {
         assert_eq!(
-            cwd_relative(Path::new("/w/clone"), Path::new("/w/clone/target/tools/zig-lib")),
+            cwd_relative(
+                Path::new("/w/clone"),
+                Path::new("/w/clone/target/tools/zig-lib")
+            ),
             Path::new("/proc/self/cwd/target/tools/zig-lib")
         );
         assert_eq!(
@@ -287,7 +300,10 @@ mod tests {
         let target = workspace::fmu_dir().join("cargo-target");
         let flags = remap_flags(&target);
         assert!(flags[0].ends_with("=/phhs"), "{flags:?}");
-        assert!(flags.last().unwrap().ends_with("=/phhs-target"), "{flags:?}");
+        assert!(
+            flags.last().unwrap().ends_with("=/phhs-target"),
+            "{flags:?}"
+        );
         assert!(flags.iter().all(|f| f.starts_with("--remap-path-prefix=")));
     }
 }

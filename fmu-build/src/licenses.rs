@@ -117,8 +117,11 @@ pub fn library_crates(rust_targets: &[&str]) -> Result<Vec<Crate>, String> {
 
 /// The normal-dependency closure of the package `root_name`, itself included.
 fn crates_of(metadata: &Metadata, root_name: &str) -> Result<Vec<Crate>, String> {
-    let packages: BTreeMap<&str, &Package> =
-        metadata.packages.iter().map(|p| (p.id.as_str(), p)).collect();
+    let packages: BTreeMap<&str, &Package> = metadata
+        .packages
+        .iter()
+        .map(|p| (p.id.as_str(), p))
+        .collect();
     let nodes: BTreeMap<&str, &Node> = metadata
         .resolve
         .nodes
@@ -187,9 +190,16 @@ fn crates_of(metadata: &Metadata, root_name: &str) -> Result<Vec<Crate>, String>
 /// Whether a file in a crate's root is one of its licence or notice texts.
 fn is_license_file(name: &str) -> bool {
     let upper = name.to_ascii_uppercase();
-    ["LICENSE", "LICENCE", "COPYING", "COPYRIGHT", "NOTICE", "UNLICENSE"]
-        .iter()
-        .any(|prefix| upper.starts_with(prefix))
+    [
+        "LICENSE",
+        "LICENCE",
+        "COPYING",
+        "COPYRIGHT",
+        "NOTICE",
+        "UNLICENSE",
+    ]
+    .iter()
+    .any(|prefix| upper.starts_with(prefix))
 }
 
 /// The licence files of `krate`: its `license-file` and every licence or
@@ -225,7 +235,12 @@ pub fn entries(crates: &[Crate]) -> Result<Vec<LicenseEntry>, String> {
     for krate in crates {
         let paths = license_files(krate)?;
         if paths.is_empty() {
-            missing.push(format!("{} {} ({})", krate.name, krate.version, krate.dir.display()));
+            missing.push(format!(
+                "{} {} ({})",
+                krate.name,
+                krate.version,
+                krate.dir.display()
+            ));
             continue;
         }
         let mut names = Vec::new();
@@ -234,8 +249,8 @@ pub fn entries(crates: &[Crate]) -> Result<Vec<LicenseEntry>, String> {
                 .file_name()
                 .map(|n| n.to_string_lossy().into_owned())
                 .unwrap_or_default();
-            let contents = fs::read(&path)
-                .map_err(|err| format!("cannot read {}: {err}", path.display()))?;
+            let contents =
+                fs::read(&path).map_err(|err| format!("cannot read {}: {err}", path.display()))?;
             names.push(file_name.clone());
             files.push(LicenseEntry {
                 name: format!("{}/{file_name}", krate.folder()),
@@ -276,7 +291,11 @@ struct IndexRow {
 
 fn index_text(rows: &[IndexRow]) -> String {
     let width = |f: fn(&IndexRow) -> &str, title: &str| {
-        rows.iter().map(|r| f(r).len()).chain([title.len()]).max().unwrap_or(0)
+        rows.iter()
+            .map(|r| f(r).len())
+            .chain([title.len()])
+            .max()
+            .unwrap_or(0)
     };
     let widths = [
         width(|r| &r.name, "crate"),
@@ -325,7 +344,11 @@ fn ask_rustc(arg: &str) -> Result<String, String> {
 /// The version of the rustc that builds the library (`1.95.0`).
 pub fn rust_version() -> Result<String, String> {
     let version = ask_rustc("--version")?;
-    Ok(version.split_whitespace().nth(1).unwrap_or("unknown").to_string())
+    Ok(version
+        .split_whitespace()
+        .nth(1)
+        .unwrap_or("unknown")
+        .to_string())
 }
 
 /// The Rust standard library's copyright notices, from the toolchain that
@@ -335,7 +358,10 @@ fn rust_standard_library() -> Result<(IndexRow, LicenseEntry), String> {
     let sysroot = PathBuf::from(ask_rustc("--print=sysroot")?);
     let file = sysroot.join("share/doc/rust/COPYRIGHT-library.html");
     let contents = fs::read(&file).map_err(|err| {
-        format!("cannot read the Rust standard library's notices {}: {err}", file.display())
+        format!(
+            "cannot read the Rust standard library's notices {}: {err}",
+            file.display()
+        )
     })?;
     let folder = format!("{LICENSES_DIR}/rust-std-{version}");
     Ok((
@@ -354,12 +380,18 @@ fn rust_standard_library() -> Result<(IndexRow, LicenseEntry), String> {
 
 /// The crates of `crates` that have no licence text among `entry_names` or
 /// no line in `index`: the FMU's licence check.
-pub fn crates_without_license(crates: &[(String, String)], entry_names: &[String], index: &str) -> Vec<String> {
+pub fn crates_without_license(
+    crates: &[(String, String)],
+    entry_names: &[String],
+    index: &str,
+) -> Vec<String> {
     crates
         .iter()
         .filter(|(name, version)| {
             let folder = format!("{LICENSES_DIR}/{name}-{version}/");
-            let has_text = entry_names.iter().any(|e| e.starts_with(&folder) && e.len() > folder.len());
+            let has_text = entry_names
+                .iter()
+                .any(|e| e.starts_with(&folder) && e.len() > folder.len());
             let listed = index.lines().any(|line| {
                 let mut cells = line.split_whitespace();
                 cells.next() == Some(name.as_str()) && cells.next() == Some(version.as_str())
@@ -382,7 +414,6 @@ pub fn describe(crates: &[Crate]) -> String {
             .join(", ")
     )
 }
-
 
 #[cfg(test)]
 mod tests {
@@ -434,7 +465,16 @@ mod tests {
 
     #[test]
     fn licence_and_notice_files_are_recognised() {
-        for name in ["LICENSE", "LICENSE-MIT", "license.txt", "LICENCE", "COPYING", "NOTICE", "UNLICENSE", "COPYRIGHT"] {
+        for name in [
+            "LICENSE",
+            "LICENSE-MIT",
+            "license.txt",
+            "LICENCE",
+            "COPYING",
+            "NOTICE",
+            "UNLICENSE",
+            "COPYRIGHT",
+        ] {
             assert!(is_license_file(name), "{name}");
         }
         for name in ["README.md", "Cargo.toml", "src"] {
@@ -460,7 +500,10 @@ mod tests {
             source: None,
             dependencies: Vec::new(),
         };
-        assert_eq!(license_files(&krate("with", &with)).unwrap(), [with.join("LICENSE-MIT")]);
+        assert_eq!(
+            license_files(&krate("with", &with)).unwrap(),
+            [with.join("LICENSE-MIT")]
+        );
         let err = match entries(&[krate("with", &with), krate("bare", &without)]) {
             Err(err) => err,
             Ok(_) => panic!("a crate without licence text must be refused"),
@@ -491,11 +534,24 @@ mod tests {
     #[test]
     fn the_index_lines_up_its_columns() {
         let rows = [
-            IndexRow { name: "sha2".into(), version: "0.10.9".into(), license: "MIT OR Apache-2.0".into(), files: "LICENSE-MIT".into() },
-            IndexRow { name: "generic-array".into(), version: "0.14.7".into(), license: "MIT".into(), files: "LICENSE".into() },
+            IndexRow {
+                name: "sha2".into(),
+                version: "0.10.9".into(),
+                license: "MIT OR Apache-2.0".into(),
+                files: "LICENSE-MIT".into(),
+            },
+            IndexRow {
+                name: "generic-array".into(),
+                version: "0.14.7".into(),
+                license: "MIT".into(),
+                files: "LICENSE".into(),
+            },
         ];
         let text = index_text(&rows);
-        let table: Vec<&str> = text.lines().skip_while(|l| !l.starts_with("crate")).collect();
+        let table: Vec<&str> = text
+            .lines()
+            .skip_while(|l| !l.starts_with("crate"))
+            .collect();
         assert_eq!(table.len(), 3);
         let column = table[0].find("version").unwrap();
         assert_eq!(table[1].find("0.10.9"), Some(column));

@@ -47,9 +47,8 @@ pub fn universal(slices: &[&[u8]]) -> Result<Vec<u8>, String> {
     let mut offset = header_len.next_multiple_of(align);
     let mut offsets = Vec::new();
     for (slice, (cputype, cpusubtype)) in slices.iter().zip(&cpus) {
-        let field = |v: usize| {
-            u32::try_from(v).map_err(|_| "a slice lies beyond 4 GiB".to_string())
-        };
+        let field =
+            |v: usize| u32::try_from(v).map_err(|_| "a slice lies beyond 4 GiB".to_string());
         out.extend_from_slice(&cputype.to_be_bytes());
         out.extend_from_slice(&cpusubtype.to_be_bytes());
         out.extend_from_slice(&field(offset)?.to_be_bytes());
@@ -79,7 +78,8 @@ pub fn slices(bytes: &[u8]) -> Result<Vec<(u32, &[u8])>, String> {
     (0..word(4)? as usize)
         .map(|i| {
             let at = 8 + 20 * i;
-            let (cputype, offset, size) = (word(at)?, word(at + 8)? as usize, word(at + 12)? as usize);
+            let (cputype, offset, size) =
+                (word(at)?, word(at + 8)? as usize, word(at + 12)? as usize);
             let slice = bytes
                 .get(offset..offset + size)
                 .ok_or_else(|| format!("slice {i} lies outside the file"))?;

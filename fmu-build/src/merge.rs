@@ -65,10 +65,14 @@ pub fn read_artefact(dir: &Path) -> Result<Artefact, String> {
         ));
     };
     let platform = Platform::by_folder(folder).ok_or_else(|| {
-        format!("{}: binaries/{folder} is not a platform this FMU is built for", display(dir))
+        format!(
+            "{}: binaries/{folder} is not a platform this FMU is built for",
+            display(dir)
+        )
     })?;
     let path = binaries.join(folder).join(platform.fmu_library_name());
-    let library = fs::read(&path).map_err(|err| format!("cannot read {}: {err}", display(&path)))?;
+    let library =
+        fs::read(&path).map_err(|err| format!("cannot read {}: {err}", display(&path)))?;
     Ok(Artefact {
         dir: dir.to_path_buf(),
         platform,
@@ -116,13 +120,21 @@ pub fn library_entries(
     let mut darwin: Vec<&Artefact> = Vec::new();
     for artefact in artefacts {
         let folder = artefact.platform.folder;
-        if artefacts.iter().filter(|a| a.platform.folder == folder).count() > 1 {
+        if artefacts
+            .iter()
+            .filter(|a| a.platform.folder == folder)
+            .count()
+            > 1
+        {
             return Err(format!("two artefacts for {folder}"));
         }
         if artefact.platform.format == platform::Format::MachO {
             darwin.push(artefact);
         } else {
-            folders.insert(folder.to_string(), (artefact.platform, artefact.library.clone()));
+            folders.insert(
+                folder.to_string(),
+                (artefact.platform, artefact.library.clone()),
+            );
         }
     }
     if !darwin.is_empty() {
@@ -134,21 +146,33 @@ pub fn library_entries(
         } else {
             macho::universal(&slices)?
         };
-        folders.insert(platform::DARWIN64.to_string(), (darwin[0].platform, library));
+        folders.insert(
+            platform::DARWIN64.to_string(),
+            (darwin[0].platform, library),
+        );
     }
     for rename in renames {
-        let entry = folders
-            .remove(&rename.from)
-            .ok_or_else(|| format!("--rename {}={}: no artefact for {}", rename.from, rename.to, rename.from))?;
+        let entry = folders.remove(&rename.from).ok_or_else(|| {
+            format!(
+                "--rename {}={}: no artefact for {}",
+                rename.from, rename.to, rename.from
+            )
+        })?;
         if folders.contains_key(&rename.to) {
-            return Err(format!("--rename {}={}: {} is taken", rename.from, rename.to, rename.to));
+            return Err(format!(
+                "--rename {}={}: {} is taken",
+                rename.from, rename.to, rename.to
+            ));
         }
         folders.insert(rename.to.clone(), entry);
     }
     Ok(folders
         .into_iter()
         .map(|(folder, (platform, bytes))| {
-            (format!("binaries/{folder}/{}", platform.fmu_library_name()), bytes)
+            (
+                format!("binaries/{folder}/{}", platform.fmu_library_name()),
+                bytes,
+            )
         })
         .collect())
 }
@@ -204,8 +228,16 @@ mod tests {
         let artefacts = [
             artefact(platform::LINUX64, DESCRIPTION, b"linux".to_vec()),
             artefact(platform::WIN64, DESCRIPTION, b"windows".to_vec()),
-            artefact(platform::AARCH64_DARWIN, DESCRIPTION, thin(macho::CPU_TYPE_ARM64, b"arm")),
-            artefact(platform::X86_64_DARWIN, DESCRIPTION, thin(macho::CPU_TYPE_X86_64, b"intel")),
+            artefact(
+                platform::AARCH64_DARWIN,
+                DESCRIPTION,
+                thin(macho::CPU_TYPE_ARM64, b"arm"),
+            ),
+            artefact(
+                platform::X86_64_DARWIN,
+                DESCRIPTION,
+                thin(macho::CPU_TYPE_X86_64, b"intel"),
+            ),
             artefact(platform::AARCH64_LINUX, DESCRIPTION, b"arm linux".to_vec()),
         ];
         check_descriptions(&artefacts, DESCRIPTION).unwrap();
@@ -229,16 +261,25 @@ mod tests {
 
     #[test]
     fn a_rename_moves_a_library_to_another_folder() {
-        let artefacts = [artefact(platform::AARCH64_LINUX, DESCRIPTION, b"arm".to_vec())];
+        let artefacts = [artefact(
+            platform::AARCH64_LINUX,
+            DESCRIPTION,
+            b"arm".to_vec(),
+        )];
         let rename = Rename::parse("aarch64-linux=linux64").unwrap();
         let entries = library_entries(&artefacts, &[rename]).unwrap();
-        assert_eq!(entries.keys().collect::<Vec<_>>(), ["binaries/linux64/phhs.so"]);
+        assert_eq!(
+            entries.keys().collect::<Vec<_>>(),
+            ["binaries/linux64/phhs.so"]
+        );
         let taken = [
             artefact(platform::AARCH64_LINUX, DESCRIPTION, b"arm".to_vec()),
             artefact(platform::LINUX64, DESCRIPTION, b"x86".to_vec()),
         ];
         let rename = Rename::parse("aarch64-linux=linux64").unwrap();
-        assert!(library_entries(&taken, &[rename]).unwrap_err().contains("taken"));
+        assert!(library_entries(&taken, &[rename])
+            .unwrap_err()
+            .contains("taken"));
         assert!(Rename::parse("linux64").is_err());
         assert!(Rename::parse("=linux64").is_err());
     }
@@ -251,7 +292,10 @@ mod tests {
             artefact(platform::WIN64, &other_guid, b"b".to_vec()),
         ];
         let err = check_descriptions(&artefacts, DESCRIPTION).unwrap_err();
-        assert!(err.contains("GUID {2}, not {1}") && err.contains("win64"), "{err}");
+        assert!(
+            err.contains("GUID {2}, not {1}") && err.contains("win64"),
+            "{err}"
+        );
         let other_text = DESCRIPTION.replace("version=\"1\"", "version=\"2\"");
         let artefacts = [artefact(platform::LINUX64, &other_text, b"a".to_vec())];
         let err = check_descriptions(&artefacts, DESCRIPTION).unwrap_err();
@@ -260,7 +304,9 @@ mod tests {
             artefact(platform::LINUX64, DESCRIPTION, b"a".to_vec()),
             artefact(platform::LINUX64, DESCRIPTION, b"b".to_vec()),
         ];
-        assert!(library_entries(&twins, &[]).unwrap_err().contains("two artefacts"));
+        assert!(library_entries(&twins, &[])
+            .unwrap_err()
+            .contains("two artefacts"));
     }
 
     #[test]
@@ -274,9 +320,9 @@ mod tests {
         assert_eq!(read.platform, platform::LINUX64);
         assert_eq!(read.library, b"lib");
         fs::create_dir_all(dir.join("binaries/sparc64")).unwrap();
-        assert!(read_artefact(&dir).unwrap_err().contains("one platform"));
+        assert!(read_artefact(&dir).err().unwrap().contains("one platform"));
         fs::remove_dir_all(dir.join("binaries/linux64")).unwrap();
-        assert!(read_artefact(&dir).unwrap_err().contains("sparc64"));
+        assert!(read_artefact(&dir).err().unwrap().contains("sparc64"));
         fs::remove_dir_all(&dir).unwrap();
     }
 }

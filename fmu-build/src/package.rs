@@ -151,14 +151,26 @@ pub fn build(write_description: bool) -> Result<BuiltFmu, String> {
     let description = read_description(&artefact.dir)?;
     let binary = fs::read(&library.stripped)
         .map_err(|err| format!("cannot read {}: {err}", display(&library.stripped)))?;
-    let entry = format!("binaries/{}/{}", fmi2_folder(&platform), platform.fmu_library_name());
+    let entry = format!(
+        "binaries/{}/{}",
+        fmi2_folder(&platform),
+        platform.fmu_library_name()
+    );
     let crates = licenses::library_crates(&[platform.rust_target])?;
     let license_files = licenses::entries(&crates)?;
     let archive = pack_fmu(&description, &[(entry, binary.clone())], &license_files)?;
     let path = workspace::fmu_dir().join("phhs.fmu");
     write_atomically(&path, &archive)?;
-    println!("library: {} bytes (stripped), {}", binary.len(), display(&library.stripped));
-    println!("debug:   {} bytes, {}", path_size(&debug_copy), display(&debug_copy));
+    println!(
+        "library: {} bytes (stripped), {}",
+        binary.len(),
+        display(&library.stripped)
+    );
+    println!(
+        "debug:   {} bytes, {}",
+        path_size(&debug_copy),
+        display(&debug_copy)
+    );
     if platform.format == Format::Elf {
         print_elf_needs(&binary)?;
     }
@@ -184,7 +196,9 @@ pub fn fmi2_folder(platform: &Platform) -> &'static str {
 fn print_elf_needs(library: &[u8]) -> Result<(), String> {
     let info = elf::read(library)?;
     let glibc = elf::highest_glibc(&info.version_needs)
-        .map_or("none".to_string(), |(major, minor)| format!("GLIBC_{major}.{minor}"));
+        .map_or("none".to_string(), |(major, minor)| {
+            format!("GLIBC_{major}.{minor}")
+        });
     println!("needs:   {} (highest {glibc})", info.needed.join(", "));
     Ok(())
 }
@@ -205,7 +219,11 @@ pub fn pack_fmu(
     let mut libraries: Vec<&(String, Vec<u8>)> = libraries.iter().collect();
     libraries.sort_by(|a, b| a.0.cmp(&b.0));
     let mut entries = vec![Entry::file(DESCRIPTION_ENTRY, description.as_bytes())];
-    entries.extend(libraries.iter().map(|(name, bytes)| Entry::library(name, bytes)));
+    entries.extend(
+        libraries
+            .iter()
+            .map(|(name, bytes)| Entry::library(name, bytes)),
+    );
     entries.push(Entry::file(DOCUMENTATION_ENTRY, documentation.as_bytes()));
     entries.extend(
         license_files

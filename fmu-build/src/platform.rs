@@ -157,7 +157,11 @@ impl Platform {
 /// ELF's `e_machine`, a Mach-O file's CPU types (two in a universal one), a
 /// PE file's machine.
 pub fn rust_targets_of(library: &[u8]) -> Result<Vec<&'static str>, String> {
-    let u16_le = |at: usize| library.get(at..at + 2).map(|b| u16::from_le_bytes([b[0], b[1]]));
+    let u16_le = |at: usize| {
+        library
+            .get(at..at + 2)
+            .map(|b| u16::from_le_bytes([b[0], b[1]]))
+    };
     if library.starts_with(b"\x7fELF") {
         return match u16_le(0x12) {
             Some(0x3e) => Ok(vec![LINUX64.rust_target]),
@@ -190,6 +194,65 @@ pub fn rust_targets_of(library: &[u8]) -> Result<Vec<&'static str>, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The `#[no_mangle]` functions of the library's sources, as (name, the
+    /// line that declares it).
+    fn exported_functions(dir: &std::path::Path, found: &mut Vec<(String, String)>) {
+        for entry in std::fs::read_dir(dir).unwrap().flatten() {
+            let path = entry.path();
+            if path.is_dir() {
+                exported_functions(&path, found);
+                continue;
+            }
+            if path.extension().is_none_or(|e| e != "rs") {
+                continue;
+            }
+            let text = std::fs::read_to_string(&path).unwrap();
+            let mut lines = text.lines();
+            while let Some(line) = lines.next() {
+                if line.trim() != "#[no_mangle]" {
+                    continue;
+                }
+                let declaration = lines.next().unwrap_or_default().trim().to_string();
+                let name = declaration
+                    .split("fn ")
+                    .nth(1)
+                    .and_then(|rest| rest.split('(').next())
+                    .unwrap_or_default()
+                    .to_string();
+                found.push((name, declaration));
+            }
+        }
+    }
+
+    /// On Windows a DLL exports `extern "C"` functions under their plain
+    /// names (cdecl, the convention of fmi2FunctionTypes.h; the only one on
+    /// x86_64), where `extern "system"` or `"stdcall"` would decorate them
+    /// on 32-bit targets. The exports are read from the sources here, since
+    /// no Windows target can be built on this machine; the release
+    /// workflow's C host resolves every one by name in the DLL itself.
+    #[test]
+    fn exported_functions_are_plain_c_functions() {
+        let mut found = Vec::new();
+        exported_functions(&crate::workspace::root().join("src"), &mut found);
+        assert_eq!(
+            found.len(),
+            34,
+            "the 34 FMI 2.0 common and co-simulation functions: {found:#?}"
+        );
+        for (name, declaration) in &found {
+            assert!(name.starts_with("fmi2"), "{declaration}");
+            assert!(
+                declaration.starts_with("pub unsafe extern \"C\" fn ")
+                    || declaration.starts_with("pub extern \"C\" fn "),
+                "{declaration}"
+            );
+        }
+        let mut names: Vec<&String> = found.iter().map(|(name, _)| name).collect();
+        names.sort();
+        names.dedup();
+        assert_eq!(names.len(), 34, "each name once");
+    }
 
     #[test]
     fn the_headers_tell_the_targets() {
@@ -238,7 +301,10 @@ mod tests {
         for platform in ALL {
             assert_eq!(Platform::by_folder(platform.folder), Some(platform));
             assert!(platform.build_target.starts_with(platform.rust_target));
-            assert_eq!(platform.linker == Linker::Zig, platform.format == Format::Elf);
+            assert_eq!(
+                platform.linker == Linker::Zig,
+                platform.format == Format::Elf
+            );
         }
     }
 }

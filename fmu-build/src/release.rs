@@ -28,7 +28,8 @@ use crate::sbom;
 use crate::workspace::{self, display};
 
 /// The FMI 2.0 platform folders the cross-check repository knows.
-const CROSS_CHECK_PLATFORMS: [&str; 6] = ["darwin64", "linux32", "linux64", "win32", "win64", "c-code"];
+const CROSS_CHECK_PLATFORMS: [&str; 6] =
+    ["darwin64", "linux32", "linux64", "win32", "win64", "c-code"];
 const EXPORTING_TOOL: &str = "phhs-fmu";
 const CYCLE: &str = "data/cycles/udds.csv";
 
@@ -84,7 +85,9 @@ pub fn archive_files(bytes: &[u8]) -> Result<Vec<(String, Vec<u8>)>, String> {
         .map_err(|err| format!("not a zip archive: {err}"))?;
     (0..archive.len())
         .map(|i| {
-            let mut file = archive.by_index(i).map_err(|err| format!("entry {i}: {err}"))?;
+            let mut file = archive
+                .by_index(i)
+                .map_err(|err| format!("entry {i}: {err}"))?;
             let mut contents = Vec::new();
             file.read_to_end(&mut contents)
                 .map_err(|err| format!("cannot read {}: {err}", file.name()))?;
@@ -126,15 +129,22 @@ pub fn write_bundle(fmu: &Path, out: &Path) -> Result<Vec<PathBuf>, String> {
     let mut written = Vec::new();
     let mut write = |name: &str, contents: &[u8]| -> Result<PathBuf, String> {
         let path = out.join(name);
-        fs::write(&path, contents).map_err(|err| format!("cannot write {}: {err}", display(&path)))?;
+        fs::write(&path, contents)
+            .map_err(|err| format!("cannot write {}: {err}", display(&path)))?;
         written.push(path.clone());
         Ok(path)
     };
     write(&fmu_name, &bytes)?;
-    write(&format!("{fmu_name}.sha256"), format!("{fmu_sha256}  {fmu_name}\n").as_bytes())?;
+    write(
+        &format!("{fmu_name}.sha256"),
+        format!("{fmu_sha256}  {fmu_name}\n").as_bytes(),
+    )?;
 
     let mut targets = Vec::new();
-    for (name, contents) in files.iter().filter(|(name, _)| name.starts_with("binaries/")) {
+    for (name, contents) in files
+        .iter()
+        .filter(|(name, _)| name.starts_with("binaries/"))
+    {
         let found = platform::rust_targets_of(contents).map_err(|err| format!("{name}: {err}"))?;
         targets.extend(found);
     }
@@ -156,7 +166,11 @@ pub fn write_bundle(fmu: &Path, out: &Path) -> Result<Vec<PathBuf>, String> {
     let cross_check = out.join("cross-check");
     let platforms: Vec<&str> = CROSS_CHECK_PLATFORMS
         .into_iter()
-        .filter(|p| files.iter().any(|(name, _)| name.starts_with(&format!("binaries/{p}/"))))
+        .filter(|p| {
+            files
+                .iter()
+                .any(|(name, _)| name.starts_with(&format!("binaries/{p}/")))
+        })
         .collect();
     write_cross_check(fmu, &cross_check, &platforms, &version, &model_name)?;
     let archive = zip_tree(&cross_check)?;
@@ -189,7 +203,8 @@ fn write_cross_check(
             .join(model_name)
     };
     let first = folder(host);
-    fs::create_dir_all(&first).map_err(|err| format!("cannot create {}: {err}", display(&first)))?;
+    fs::create_dir_all(&first)
+        .map_err(|err| format!("cannot create {}: {err}", display(&first)))?;
     let mut command = reference_command(&python, "write");
     command
         .arg("--fmu")
@@ -198,15 +213,23 @@ fn write_cross_check(
         .arg(workspace::root().join(CYCLE))
         .arg("--dir")
         .arg(&first);
-    workspace::run_checked(&mut command, "the reference run (scripts/release/reference.py)")?;
+    workspace::run_checked(
+        &mut command,
+        "the reference run (scripts/release/reference.py)",
+    )?;
     let fmu_copy = first.join(format!("{model_name}.fmu"));
     fs::copy(fmu, &fmu_copy).map_err(|err| format!("cannot copy the FMU: {err}"))?;
     let readme = read_me(model_name, version, host, platforms);
-    fs::write(first.join("ReadMe.txt"), readme).map_err(|err| format!("cannot write ReadMe.txt: {err}"))?;
+    fs::write(first.join("ReadMe.txt"), readme)
+        .map_err(|err| format!("cannot write ReadMe.txt: {err}"))?;
     for platform in platforms.iter().filter(|p| **p != host) {
         let dir = folder(platform);
-        fs::create_dir_all(&dir).map_err(|err| format!("cannot create {}: {err}", display(&dir)))?;
-        for entry in fs::read_dir(&first).map_err(|err| err.to_string())?.flatten() {
+        fs::create_dir_all(&dir)
+            .map_err(|err| format!("cannot create {}: {err}", display(&dir)))?;
+        for entry in fs::read_dir(&first)
+            .map_err(|err| err.to_string())?
+            .flatten()
+        {
             fs::copy(entry.path(), dir.join(entry.file_name()))
                 .map_err(|err| format!("cannot copy {}: {err}", display(&entry.path())))?;
         }
@@ -263,7 +286,9 @@ fn zip_tree(dir: &Path) -> Result<Vec<u8>, String> {
     files.sort();
     let contents = files
         .iter()
-        .map(|(_, path)| fs::read(path).map_err(|err| format!("cannot read {}: {err}", display(path))))
+        .map(|(_, path)| {
+            fs::read(path).map_err(|err| format!("cannot read {}: {err}", display(path)))
+        })
         .collect::<Result<Vec<_>, _>>()?;
     let entries: Vec<Entry> = files
         .iter()
@@ -273,8 +298,15 @@ fn zip_tree(dir: &Path) -> Result<Vec<u8>, String> {
     package::pack(&entries)
 }
 
-fn collect_files(root: &Path, dir: &Path, files: &mut Vec<(String, PathBuf)>) -> Result<(), String> {
-    for entry in fs::read_dir(dir).map_err(|err| format!("cannot list {}: {err}", display(dir)))?.flatten() {
+fn collect_files(
+    root: &Path,
+    dir: &Path,
+    files: &mut Vec<(String, PathBuf)>,
+) -> Result<(), String> {
+    for entry in fs::read_dir(dir)
+        .map_err(|err| format!("cannot list {}: {err}", display(dir)))?
+        .flatten()
+    {
         let path = entry.path();
         if path.is_dir() {
             collect_files(root, &path, files)?;
@@ -304,9 +336,16 @@ mod tests {
 
     #[test]
     fn the_archive_files_come_back_in_order() {
-        let archive = package::pack(&[Entry::file("a.txt", b"A"), Entry::file("b/c.txt", b"C")]).unwrap();
+        let archive =
+            package::pack(&[Entry::file("a.txt", b"A"), Entry::file("b/c.txt", b"C")]).unwrap();
         let files = archive_files(&archive).unwrap();
-        assert_eq!(files, [("a.txt".to_string(), b"A".to_vec()), ("b/c.txt".to_string(), b"C".to_vec())]);
+        assert_eq!(
+            files,
+            [
+                ("a.txt".to_string(), b"A".to_vec()),
+                ("b/c.txt".to_string(), b"C".to_vec())
+            ]
+        );
     }
 
     #[test]

@@ -36,9 +36,12 @@ use crate::workspace::{self, display};
 /// The largest FMU a release may ship.
 pub const MAX_FMU_BYTES: u64 = 2_000_000;
 
+/// A check: its summary line, or what is wrong.
+type Check<'a> = &'a dyn Fn() -> Result<String, String>;
+
 /// Runs every check; each failure is printed and pushed onto `failures`.
 pub fn run(fmu: &BuiltFmu, python: &Path, failures: &mut Vec<String>) {
-    let checks: [(&str, &dyn Fn() -> Result<String, String>); 8] = [
+    let checks: [(&str, Check); 8] = [
         ("baseline", &|| baseline(fmu)),
         ("licences", &|| licence_texts(&fmu.path)),
         ("C host", &|| c_host(&fmu.path)),
@@ -80,7 +83,10 @@ fn baseline(fmu: &BuiltFmu) -> Result<String, String> {
         return Err(problems.join("; "));
     }
     if fmu.size_bytes > MAX_FMU_BYTES {
-        return Err(format!("the FMU has {} bytes, more than {MAX_FMU_BYTES}", fmu.size_bytes));
+        return Err(format!(
+            "the FMU has {} bytes, more than {MAX_FMU_BYTES}",
+            fmu.size_bytes
+        ));
     }
     let info = crate::elf::read(&library)?;
     let (major, minor) = crate::elf::highest_glibc(&info.version_needs).unwrap_or((0, 0));
@@ -97,12 +103,17 @@ fn baseline(fmu: &BuiltFmu) -> Result<String, String> {
 /// dependency tree: an account independent of `cargo metadata`.
 fn cargo_tree_crates(rust_target: &str) -> Result<Vec<(String, String)>, String> {
     let output = workspace::cargo()
-        .args(["tree", "--locked", "-e", "normal", "-p", "phhs", "--prefix", "none"])
+        .args([
+            "tree", "--locked", "-e", "normal", "-p", "phhs", "--prefix", "none",
+        ])
         .args(["--format", "{p}", "--target", rust_target])
         .output()
         .map_err(|err| format!("cannot run cargo tree: {err}"))?;
     if !output.status.success() {
-        return Err(format!("cargo tree failed: {}", String::from_utf8_lossy(&output.stderr).trim()));
+        return Err(format!(
+            "cargo tree failed: {}",
+            String::from_utf8_lossy(&output.stderr).trim()
+        ));
     }
     let mut crates: Vec<(String, String)> = String::from_utf8_lossy(&output.stdout)
         .lines()
@@ -136,7 +147,10 @@ fn licence_check(fmu: &Path, rust_targets: &[&str]) -> Result<usize, String> {
     if missing.is_empty() {
         Ok(crates.len())
     } else {
-        Err(format!("no licence text or index line for {}", missing.join(", ")))
+        Err(format!(
+            "no licence text or index line for {}",
+            missing.join(", ")
+        ))
     }
 }
 
@@ -145,9 +159,13 @@ fn licence_texts(fmu: &Path) -> Result<String, String> {
     let files = release::archive_files(&library::read_file(fmu)?)?;
     let texts = files
         .iter()
-        .filter(|(name, _)| name.starts_with(licenses::LICENSES_DIR) && name != licenses::INDEX_ENTRY)
+        .filter(|(name, _)| {
+            name.starts_with(licenses::LICENSES_DIR) && name != licenses::INDEX_ENTRY
+        })
         .count();
-    Ok(format!("{count} crates and the Rust standard library, {texts} licence files"))
+    Ok(format!(
+        "{count} crates and the Rust standard library, {texts} licence files"
+    ))
 }
 
 fn c_host(fmu: &Path) -> Result<String, String> {
@@ -179,13 +197,26 @@ fn c_host(fmu: &Path) -> Result<String, String> {
 /// scripts/memcheck.sh also builds.
 fn plain_build(fmu: &Path, python: &Path) -> Result<String, String> {
     let mut build = workspace::cargo();
-    build.args(["build", "--quiet", "--release", "--lib", "--package", "phhs"]);
+    build.args([
+        "build",
+        "--quiet",
+        "--release",
+        "--lib",
+        "--package",
+        "phhs",
+    ]);
     workspace::run_checked(&mut build, "cargo build --release --lib")?;
     let plain = workspace::target_dir().join("release").join("libphhs.so");
     let mut compare = release::reference_command(python, "compare");
     compare.arg("--fmu").arg(fmu).arg("--library").arg(&plain);
-    workspace::run_checked(&mut compare, "the comparison of the zig and the plain build")?;
-    Ok(format!("UDDS through fmpy with {} and with the FMU's library", display(&plain)))
+    workspace::run_checked(
+        &mut compare,
+        "the comparison of the zig and the plain build",
+    )?;
+    Ok(format!(
+        "UDDS through fmpy with {} and with the FMU's library",
+        display(&plain)
+    ))
 }
 
 /// The copy of the workspace the reproducibility check builds.
@@ -196,11 +227,17 @@ fn copy_dir() -> PathBuf {
 }
 
 /// Copies the files git knows (tracked, and new ones not ignored) to `to`,
-/// and shares the installed tools with it.
+/// and shares the installed zig and cargo-zigbuild with it.
 fn copy_workspace(to: &Path) -> Result<(), String> {
     let root = workspace::root();
     let output = Command::new("git")
-        .args(["ls-files", "-z", "--cached", "--others", "--exclude-standard"])
+        .args([
+            "ls-files",
+            "-z",
+            "--cached",
+            "--others",
+            "--exclude-standard",
+        ])
         .current_dir(&root)
         .output()
         .map_err(|err| format!("cannot run git ls-files: {err}"))?;
@@ -218,15 +255,20 @@ fn copy_workspace(to: &Path) -> Result<(), String> {
         }
         let dest = to.join(&name);
         if let Some(dir) = dest.parent() {
-            fs::create_dir_all(dir).map_err(|err| format!("cannot create {}: {err}", display(dir)))?;
+            fs::create_dir_all(dir)
+                .map_err(|err| format!("cannot create {}: {err}", display(dir)))?;
         }
         fs::copy(&from, &dest).map_err(|err| format!("cannot copy {name}: {err}"))?;
     }
-    let target = to.join("target");
-    fs::create_dir_all(&target).map_err(|err| err.to_string())?;
-    #[cfg(unix)]
-    std::os::unix::fs::symlink(workspace::tools_dir(), target.join("tools"))
-        .map_err(|err| format!("cannot share target/tools with the copy: {err}"))?;
+    // The installed tools are shared; zig's cache is not, so the copy
+    // compiles zig's libunwind and libc stubs itself.
+    let tools = to.join("target").join("tools");
+    fs::create_dir_all(&tools).map_err(|err| err.to_string())?;
+    for shared in ["bin", "zig"] {
+        #[cfg(unix)]
+        std::os::unix::fs::symlink(workspace::tools_dir().join(shared), tools.join(shared))
+            .map_err(|err| format!("cannot share target/tools/{shared} with the copy: {err}"))?;
+    }
     Ok(())
 }
 
@@ -244,7 +286,9 @@ fn build_paths(copy: &Path) -> Vec<String> {
 }
 
 fn contains(haystack: &[u8], needle: &str) -> bool {
-    haystack.windows(needle.len()).any(|w| w == needle.as_bytes())
+    haystack
+        .windows(needle.len())
+        .any(|w| w == needle.as_bytes())
 }
 
 fn reproducible(fmu: &BuiltFmu) -> Result<String, String> {
@@ -284,21 +328,37 @@ fn reproducible(fmu: &BuiltFmu) -> Result<String, String> {
     // the cargo home: both remapped.
     for remapped in ["/phhs\0", "/cargo/registry/src/"] {
         if !contains(&our_debug, remapped) {
-            return Err(format!("the debug file lacks the remapped path {remapped:?}"));
+            return Err(format!(
+                "the debug file lacks the remapped path {remapped:?}"
+            ));
         }
     }
-    Ok(format!("sha256 {} from {} too; no build path inside", fmu.sha256_hex, display(&copy)))
+    Ok(format!(
+        "sha256 {} from {} too; no build path inside",
+        fmu.sha256_hex,
+        display(&copy)
+    ))
 }
 
 /// An artefact folder made from `from` under `to`, its library placed as
 /// platform `platform`, its description passed through `edit`.
-fn artefact_copy(from: &Path, to: &Path, platform: &Platform, edit: impl Fn(String) -> String) -> Result<PathBuf, String> {
+fn artefact_copy(
+    from: &Path,
+    to: &Path,
+    platform: &Platform,
+    edit: impl Fn(String) -> String,
+) -> Result<PathBuf, String> {
     let source = merge::read_artefact(from)?;
     let _ = fs::remove_dir_all(to);
     let binaries = to.join("binaries").join(platform.folder);
     fs::create_dir_all(&binaries).map_err(|err| err.to_string())?;
-    fs::write(binaries.join(platform.fmu_library_name()), &source.library).map_err(|err| err.to_string())?;
-    fs::write(to.join(package::DESCRIPTION_ENTRY), edit(source.description)).map_err(|err| err.to_string())?;
+    fs::write(binaries.join(platform.fmu_library_name()), &source.library)
+        .map_err(|err| err.to_string())?;
+    fs::write(
+        to.join(package::DESCRIPTION_ENTRY),
+        edit(source.description),
+    )
+    .map_err(|err| err.to_string())?;
     Ok(to.to_path_buf())
 }
 
@@ -306,7 +366,12 @@ fn merged(fmu: &Path, python: &Path) -> Result<String, String> {
     let ours = package::binary_dir(&platform::LINUX64);
     let copy_artefact = copy_dir().join("target/fmu/binary/linux64");
     let work = workspace::fmu_dir().join("merge-check");
-    let second = artefact_copy(&copy_artefact, &work.join("aarch64-linux"), &platform::AARCH64_LINUX, |d| d)?;
+    let second = artefact_copy(
+        &copy_artefact,
+        &work.join("aarch64-linux"),
+        &platform::AARCH64_LINUX,
+        |d| d,
+    )?;
     let out = work.join("phhs.fmu");
     let built = merge::run(&[ours.clone(), second.clone()], &[], &out)?;
     let files = release::archive_files(&library::read_file(&out)?)?;
@@ -318,16 +383,23 @@ fn merged(fmu: &Path, python: &Path) -> Result<String, String> {
     if fmu_file(&out, package::BINARY_ENTRY)? != fmu_file(fmu, package::BINARY_ENTRY)? {
         return Err("the merged FMU's linux64 library is not the one built".into());
     }
-    let crates = licence_check(&out, &[platform::LINUX64.rust_target, platform::AARCH64_LINUX.rust_target])?;
+    let crates = licence_check(
+        &out,
+        &[
+            platform::LINUX64.rust_target,
+            platform::AARCH64_LINUX.rust_target,
+        ],
+    )?;
     let reference = reference_dir();
-    for candidate in [&out] {
-        let mut validate = release::reference_command(python, "validate-fmu");
-        validate.arg("--fmu").arg(candidate).args(["--platform", "linux64"]);
-        workspace::run_checked(&mut validate, "fmpy.validate_fmu of the merged FMU")?;
-        let mut check = release::reference_command(python, "check");
-        check.arg("--fmu").arg(candidate).arg("--dir").arg(&reference);
-        workspace::run_checked(&mut check, "the UDDS run of the merged FMU")?;
-    }
+    let mut validate = release::reference_command(python, "validate-fmu");
+    validate
+        .arg("--fmu")
+        .arg(&out)
+        .args(["--platform", "linux64"]);
+    workspace::run_checked(&mut validate, "fmpy.validate_fmu of the merged FMU")?;
+    let mut check = release::reference_command(python, "check");
+    check.arg("--fmu").arg(&out).arg("--dir").arg(&reference);
+    workspace::run_checked(&mut check, "the UDDS run of the merged FMU")?;
     let variant = work.join("phhs-aarch64-linux.fmu");
     let rename = Rename::parse("aarch64-linux=linux64")?;
     merge::run(std::slice::from_ref(&second), &[rename], &variant)?;
@@ -355,7 +427,11 @@ fn merged(fmu: &Path, python: &Path) -> Result<String, String> {
         })?;
         match merge::run(&[ours.clone(), stale], &[], &work.join("refused.fmu")) {
             Err(message) if message.contains("another interface") => {}
-            Err(message) => return Err(format!("an artefact of {what} was refused for another reason: {message}")),
+            Err(message) => {
+                return Err(format!(
+                    "an artefact of {what} was refused for another reason: {message}"
+                ))
+            }
             Ok(_) => return Err(format!("an artefact of {what} was merged")),
         }
     }
@@ -394,7 +470,11 @@ fn workflows() -> Result<String, String> {
     let mut command = Command::new(actionlint);
     command.args(&files).current_dir(workspace::root());
     workspace::run_checked(&mut command, "actionlint")?;
-    Ok(files.iter().map(|f| display(f)).collect::<Vec<_>>().join(", "))
+    Ok(files
+        .iter()
+        .map(|f| display(f))
+        .collect::<Vec<_>>()
+        .join(", "))
 }
 
 fn release_bundle(fmu: &Path) -> Result<String, String> {
@@ -410,7 +490,12 @@ fn release_bundle(fmu: &Path) -> Result<String, String> {
         .map(|components| {
             components
                 .iter()
-                .filter_map(|c| Some((c["name"].as_str()?.to_string(), c["version"].as_str()?.to_string())))
+                .filter_map(|c| {
+                    Some((
+                        c["name"].as_str()?.to_string(),
+                        c["version"].as_str()?.to_string(),
+                    ))
+                })
                 .collect()
         })
         .unwrap_or_default();
@@ -424,5 +509,10 @@ fn release_bundle(fmu: &Path) -> Result<String, String> {
     if !absent.is_empty() {
         return Err(format!("the SBOM lacks {}", absent.join(", ")));
     }
-    Ok(format!("{} files in {}, SBOM of {} components", files.len(), display(&bundle_dir()), listed.len()))
+    Ok(format!(
+        "{} files in {}, SBOM of {} components",
+        files.len(),
+        display(&bundle_dir()),
+        listed.len()
+    ))
 }

@@ -51,7 +51,11 @@ fn licenses(expression: &str) -> Value {
 
 /// A UUID (version 8, RFC 9562) from the first bytes of a hex digest.
 fn serial_number(sha256_hex: &str) -> String {
-    let hex: Vec<char> = sha256_hex.chars().chain(std::iter::repeat('0')).take(32).collect();
+    let hex: Vec<char> = sha256_hex
+        .chars()
+        .chain(std::iter::repeat('0'))
+        .take(32)
+        .collect();
     let mut digits: String = hex.into_iter().collect();
     digits.replace_range(12..13, "8");
     let variant = u8::from_str_radix(&digits[16..17], 16).unwrap_or(0) & 0x3 | 0x8;
@@ -67,7 +71,11 @@ fn serial_number(sha256_hex: &str) -> String {
 }
 
 /// The SBOM of the FMU `subject` whose libraries hold `crates`.
-pub fn cyclonedx(subject: &Subject, crates: &[Crate], checksums: &BTreeMap<String, String>) -> Value {
+pub fn cyclonedx(
+    subject: &Subject,
+    crates: &[Crate],
+    checksums: &BTreeMap<String, String>,
+) -> Value {
     let root_ref = "phhs-fmu";
     let rust_ref = format!("rust-std@{}", subject.rust_version);
     let is_root = |c: &&Crate| c.name == "phhs" && c.source.is_none();
@@ -108,7 +116,11 @@ pub fn cyclonedx(subject: &Subject, crates: &[Crate], checksums: &BTreeMap<Strin
     let mut dependencies: Vec<Value> = crates
         .iter()
         .map(|c| {
-            let own = if is_root(&c) { root_ref.to_string() } else { purl(&c.name, &c.version) };
+            let own = if is_root(&c) {
+                root_ref.to_string()
+            } else {
+                purl(&c.name, &c.version)
+            };
             let mut depends_on: Vec<String> = c.dependencies.iter().map(|d| reference(d)).collect();
             if is_root(&c) {
                 depends_on.push(rust_ref.clone());
@@ -186,18 +198,30 @@ mod tests {
         let bom = cyclonedx(&subject, &crates, &sums);
         assert_eq!(bom["bomFormat"], "CycloneDX");
         assert_eq!(bom["specVersion"], "1.5");
-        assert_eq!(bom["serialNumber"], "urn:uuid:1f9b1baf-4807-87c7-ad29-fb7a4c8b6617");
+        assert_eq!(
+            bom["serialNumber"],
+            "urn:uuid:1f9b1baf-4807-87c7-ad29-fb7a4c8b6617"
+        );
         assert_eq!(bom["metadata"]["component"]["name"], "phhs");
         let components = bom["components"].as_array().unwrap();
         assert_eq!(components.len(), 3);
         assert_eq!(components[1]["purl"], "pkg:cargo/sha2@0.10.9");
         assert_eq!(components[1]["hashes"][0]["content"], "abc");
-        assert_eq!(components[1]["licenses"][0]["expression"], "MIT OR Apache-2.0");
+        assert_eq!(
+            components[1]["licenses"][0]["expression"],
+            "MIT OR Apache-2.0"
+        );
         assert!(components[0].get("hashes").is_none());
         let graph = bom["dependencies"].as_array().unwrap();
         let root = graph.iter().find(|d| d["ref"] == "phhs-fmu").unwrap();
-        assert_eq!(root["dependsOn"], json!(["pkg:cargo/sha2@0.10.9", "rust-std@1.95.0"]));
+        assert_eq!(
+            root["dependsOn"],
+            json!(["pkg:cargo/sha2@0.10.9", "rust-std@1.95.0"])
+        );
         // The same inputs give the same text.
-        assert_eq!(bom.to_string(), cyclonedx(&subject, &crates, &sums).to_string());
+        assert_eq!(
+            bom.to_string(),
+            cyclonedx(&subject, &crates, &sums).to_string()
+        );
     }
 }

@@ -107,7 +107,9 @@ fn uri_target(rest: &str, location: &str) -> Result<Target, String> {
         return decoded(&format!("/{host}{path}")).map(Target::Local);
     }
     if host.contains('%') || host.contains(' ') {
-        return Err(format!("resource location \"{location}\" has an invalid host \"{host}\""));
+        return Err(format!(
+            "resource location \"{location}\" has an invalid host \"{host}\""
+        ));
     }
     Ok(Target::Share {
         host: host.to_string(),
@@ -179,7 +181,11 @@ fn windows_local(path: &str, location: &str) -> Result<String, String> {
 
 /// Drops trailing separators, but not the one of a root (`/`, `C:\`).
 fn trim_trailing(mut path: String, separator: &str) -> String {
-    let root_len = if path.as_bytes().get(1) == Some(&b':') { 3 } else { 1 };
+    let root_len = if path.as_bytes().get(1) == Some(&b':') {
+        3
+    } else {
+        1
+    };
     while path.len() > root_len && path.ends_with(separator) {
         path.truncate(path.len() - separator.len());
     }
@@ -272,7 +278,11 @@ mod tests {
     #[test]
     fn the_host_style_decides_resource_path() {
         let path = resource_path("file:///C:/fmu/resources").unwrap();
-        let expected = if cfg!(windows) { r"C:\fmu\resources" } else { "/C:/fmu/resources" };
+        let expected = if cfg!(windows) {
+            r"C:\fmu\resources"
+        } else {
+            "/C:/fmu/resources"
+        };
         assert_eq!(path, PathBuf::from(expected));
     }
 
@@ -286,7 +296,10 @@ mod tests {
             posix("file:///tmp/caf%C3%A9/%E6%97%A5%E6%9C%AC/resources"),
             "/tmp/café/日本/resources"
         );
-        assert_eq!(posix("file:///tmp/Caf%c3%a9/resources"), "/tmp/Café/resources");
+        assert_eq!(
+            posix("file:///tmp/Caf%c3%a9/resources"),
+            "/tmp/Café/resources"
+        );
         assert_eq!(
             windows("file:///C:/Users/J%C3%BCrgen/My%20FMUs/resources/"),
             r"C:\Users\Jürgen\My FMUs\resources"
@@ -301,7 +314,10 @@ mod tests {
         );
         assert_eq!(posix("file:///tmp/a%2"), "/tmp/a%2");
         assert_eq!(posix("file:///tmp/a%zz"), "/tmp/a%zz");
-        assert_eq!(windows("file:///C:/Program Files/x/50%"), r"C:\Program Files\x\50%");
+        assert_eq!(
+            windows("file:///C:/Program Files/x/50%"),
+            r"C:\Program Files\x\50%"
+        );
     }
 
     #[test]
@@ -348,7 +364,11 @@ mod tests {
             r"\\server\share\fmu\resources",
             "//server/share/fmu/resources",
         ] {
-            assert_eq!(windows(location), r"\\server\share\fmu\resources", "{location}");
+            assert_eq!(
+                windows(location),
+                r"\\server\share\fmu\resources",
+                "{location}"
+            );
         }
         assert_eq!(
             windows("file://fileserver.example.com/my%20share/a%23b"),
