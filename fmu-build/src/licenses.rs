@@ -100,17 +100,8 @@ pub fn library_crates(rust_targets: &[&str]) -> Result<Vec<Crate>, String> {
     for target in rust_targets {
         command.args(["--filter-platform", target]);
     }
-    command.current_dir(workspace::root());
-    let output = command
-        .output()
-        .map_err(|err| format!("cannot run cargo metadata: {err}"))?;
-    if !output.status.success() {
-        return Err(format!(
-            "cargo metadata failed: {}",
-            String::from_utf8_lossy(&output.stderr).trim()
-        ));
-    }
-    let metadata: Metadata = serde_json::from_slice(&output.stdout)
+    let stdout = workspace::output_checked(&mut command, "cargo metadata")?;
+    let metadata: Metadata = serde_json::from_slice(&stdout)
         .map_err(|err| format!("cannot read cargo metadata's output: {err}"))?;
     crates_of(&metadata, "phhs")
 }

@@ -14,14 +14,23 @@ pub const CPU_TYPE_X86_64: u32 = 0x0100_0007;
 pub const CPU_TYPE_ARM64: u32 = 0x0100_000c;
 const SLICE_ALIGN_LOG2: u32 = 14;
 
+/// The 32-bit word at `at`, in either byte order; `missing` names what is
+/// truncated.
+fn word(bytes: &[u8], at: usize, big_endian: bool, missing: &str) -> Result<u32, String> {
+    let raw: [u8; 4] = bytes
+        .get(at..at + 4)
+        .and_then(|b| b.try_into().ok())
+        .ok_or_else(|| format!("{missing} is truncated"))?;
+    Ok(if big_endian {
+        u32::from_be_bytes(raw)
+    } else {
+        u32::from_le_bytes(raw)
+    })
+}
+
 /// The CPU type and subtype of a thin 64-bit little-endian Mach-O file.
 pub fn thin_cpu(bytes: &[u8]) -> Result<(u32, u32), String> {
-    let word = |at: usize| {
-        bytes
-            .get(at..at + 4)
-            .map(|b| u32::from_le_bytes(b.try_into().expect("4 bytes")))
-            .ok_or_else(|| "the file is too short for a Mach-O header".to_string())
-    };
+    let word = |at: usize| word(bytes, at, false, "the Mach-O header");
     if word(0)? != MH_MAGIC_64 {
         return Err("not a thin 64-bit Mach-O file".into());
     }
@@ -66,12 +75,7 @@ pub fn universal(slices: &[&[u8]]) -> Result<Vec<u8>, String> {
 
 /// The slices of a universal file: (cputype, bytes).
 pub fn slices(bytes: &[u8]) -> Result<Vec<(u32, &[u8])>, String> {
-    let word = |at: usize| {
-        bytes
-            .get(at..at + 4)
-            .map(|b| u32::from_be_bytes(b.try_into().expect("4 bytes")))
-            .ok_or_else(|| "the universal header is truncated".to_string())
-    };
+    let word = |at: usize| word(bytes, at, true, "the universal header");
     if word(0)? != FAT_MAGIC {
         return Err("not a universal Mach-O file".into());
     }

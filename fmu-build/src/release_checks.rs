@@ -102,20 +102,14 @@ fn baseline(fmu: &BuiltFmu) -> Result<String, String> {
 /// `name version` of every crate `cargo tree` shows in the library's normal
 /// dependency tree: an account independent of `cargo metadata`.
 fn cargo_tree_crates(rust_target: &str) -> Result<Vec<(String, String)>, String> {
-    let output = workspace::cargo()
+    let mut command = workspace::cargo();
+    command
         .args([
             "tree", "--locked", "-e", "normal", "-p", "phhs", "--prefix", "none",
         ])
-        .args(["--format", "{p}", "--target", rust_target])
-        .output()
-        .map_err(|err| format!("cannot run cargo tree: {err}"))?;
-    if !output.status.success() {
-        return Err(format!(
-            "cargo tree failed: {}",
-            String::from_utf8_lossy(&output.stderr).trim()
-        ));
-    }
-    let mut crates: Vec<(String, String)> = String::from_utf8_lossy(&output.stdout)
+        .args(["--format", "{p}", "--target", rust_target]);
+    let stdout = workspace::output_checked(&mut command, "cargo tree")?;
+    let mut crates: Vec<(String, String)> = String::from_utf8_lossy(&stdout)
         .lines()
         .filter_map(|line| {
             let mut words = line.split_whitespace();

@@ -81,22 +81,13 @@ fn requirement_file(name: &str) -> PathBuf {
 
 /// The installed `ziglang` package folder, asked from the venv's python.
 fn ziglang_dir(python: &Path) -> Result<PathBuf, String> {
-    let output = Command::new(python)
-        .args([
-            "-c",
-            "import os, ziglang; print(os.path.dirname(ziglang.__file__))",
-        ])
-        .output()
-        .map_err(|err| format!("cannot start {}: {err}", python.display()))?;
-    if !output.status.success() {
-        return Err(format!(
-            "the ziglang package is not importable: {}",
-            String::from_utf8_lossy(&output.stderr).trim()
-        ));
-    }
-    Ok(PathBuf::from(
-        String::from_utf8_lossy(&output.stdout).trim(),
-    ))
+    let mut command = Command::new(python);
+    command.args([
+        "-c",
+        "import os, ziglang; print(os.path.dirname(ziglang.__file__))",
+    ]);
+    let stdout = workspace::output_checked(&mut command, "import ziglang")?;
+    Ok(PathBuf::from(String::from_utf8_lossy(&stdout).trim()))
 }
 
 /// The `zig` on PATH for the build: `python -m ziglang` of the tools venv.

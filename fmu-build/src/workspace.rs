@@ -62,6 +62,23 @@ pub fn run_checked(command: &mut Command, what: &str) -> Result<(), String> {
     }
 }
 
+/// Runs `command` and returns what it printed on stdout; fails with `what`
+/// and its stderr if it fails.
+pub fn output_checked(command: &mut Command, what: &str) -> Result<Vec<u8>, String> {
+    let output = command
+        .output()
+        .map_err(|err| format!("{what}: cannot start {}: {err}", program(command)))?;
+    if output.status.success() {
+        Ok(output.stdout)
+    } else {
+        Err(format!(
+            "{what} failed ({}): {}",
+            output.status,
+            String::from_utf8_lossy(&output.stderr).trim()
+        ))
+    }
+}
+
 fn program(command: &Command) -> String {
     command.get_program().to_string_lossy().into_owned()
 }
