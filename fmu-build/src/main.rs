@@ -6,6 +6,7 @@ mod digest;
 mod docs;
 mod dp_cli;
 mod elf;
+mod fmu_command;
 mod host;
 mod library;
 mod licenses;
@@ -14,6 +15,7 @@ mod merge;
 mod model_xml;
 mod package;
 mod platform;
+mod reference;
 mod release;
 mod release_checks;
 mod report;
@@ -44,7 +46,8 @@ commands:
   test [--quick]              run every test: cargo test --workspace, the FMU build, the
                               robustness and release checks and the Python suites in
                               tests/python (--quick: Rust unit tests, the FMU build
-                              and the Python suites only)
+                              and the Python suites only; --release-checks: the FMU
+                              build and the release checks only)
   report [--quick]            build the FMU and regenerate the paper's results with it
                               (fmpy) in target/report/ (--out DIR elsewhere; --quick:
                               the short CI variant)
@@ -52,8 +55,6 @@ commands:
                               build the FMU (or take FILE) and write the release bundle
                               to target/release-bundle/: phhs-<version>.fmu, its .sha256,
                               the CycloneDX SBOM, the cross-check reference results
-     --checks                 the release checks of `test` alone (glibc baseline,
-                              licences, reproducibility, merge, actionlint, bundle)
   dp --cycle FILE [...]       the DP optimiser on a drive cycle (--help for its options);
      --bake | --check | --compare   write / verify data/tables/, compare strategies
   readme-table                print the variable table in Markdown, for README.md
@@ -66,7 +67,7 @@ fn main() -> ExitCode {
         None => ("help", &[][..]),
     };
     let result = match command {
-        "fmu" => package::run(rest),
+        "fmu" => fmu_command::run(rest),
         "demo" => demo::run(rest),
         "test" => test_runner::run(rest),
         "report" => report::run(rest),

@@ -1,7 +1,6 @@
-//! `cargo xtask fmu`: builds the library of this platform and packs
-//! `target/fmu/phhs.fmu`; `--binary-only` stops at the library (one CI job
-//! per platform), `--merge` packs the libraries of several platforms into
-//! one FMU ([`crate::merge`]).
+//! Builds the library of this platform and packs `target/fmu/phhs.fmu`
+//! (`cargo xtask fmu`), or stops at the library ([`build_binary`], one CI
+//! job per platform); the primitives to pack and read FMU archives.
 //!
 //! The FMU holds the stripped library (its debug info stays in
 //! `target/fmu/`, [`crate::library`]), the description, the documentation
@@ -12,7 +11,7 @@
 //! commit are byte-identical, also from clones in different directories.
 
 use std::fs;
-use std::io::{Cursor, Write};
+use std::io::{Cursor, Read, Write};
 use std::path::{Path, PathBuf};
 
 use zip::write::SimpleFileOptions;
@@ -23,7 +22,6 @@ use crate::docs;
 use crate::elf;
 use crate::library;
 use crate::licenses;
-use crate::merge;
 use crate::platform::{Format, Platform};
 use crate::workspace::{self, display};
 
@@ -53,55 +51,6 @@ impl BuiltFmu {
         println!("size:   {} bytes", self.size_bytes);
         println!("sha256: {}", self.sha256_hex);
     }
-}
-
-pub fn run(args: &[String]) -> Result<(), String> {
-    let mut write_description = false;
-    let mut binary_only = false;
-    let mut merge_dirs: Option<Vec<PathBuf>> = None;
-    let mut out: Option<PathBuf> = None;
-    let mut renames = Vec::new();
-    let mut args = args.iter();
-    while let Some(arg) = args.next() {
-        match arg.as_str() {
-            "--write-description" => write_description = true,
-            "--binary-only" => binary_only = true,
-            "--merge" => merge_dirs = Some(Vec::new()),
-            "--out" => out = Some(workspace::root().join(value(args.next(), "--out")?)),
-            "--rename" => renames.push(merge::Rename::parse(value(args.next(), "--rename")?)?),
-            dir if !dir.starts_with("--") && merge_dirs.is_some() => {
-                if let Some(dirs) = merge_dirs.as_mut() {
-                    dirs.push(workspace::root().join(dir));
-                }
-            }
-            other => return Err(format!("fmu: unknown option `{other}`")),
-        }
-    }
-    if let Some(dirs) = merge_dirs {
-        let out = out.unwrap_or_else(|| workspace::fmu_dir().join("merged").join("phhs.fmu"));
-        return merge::run(&dirs, &renames, &out).map(|built| built.print());
-    }
-    if !renames.is_empty() {
-        return Err("fmu: --rename belongs to --merge".into());
-    }
-    if binary_only {
-        let platform = Platform::host()?;
-        let out = out.unwrap_or_else(|| binary_dir(&platform));
-        let artefact = build_binary(&platform, &out, write_description)?;
-        println!("library: {}", display(&artefact.library.stripped));
-        println!("debug:   {}", display(&artefact.library.debug));
-        return Ok(());
-    }
-    if out.is_some() {
-        return Err("fmu: --out belongs to --binary-only or --merge".into());
-    }
-    build(write_description)?.print();
-    Ok(())
-}
-
-fn value<'a>(arg: Option<&'a String>, option: &str) -> Result<&'a str, String> {
-    arg.map(String::as_str)
-        .ok_or_else(|| format!("fmu: {option} needs a value"))
 }
 
 /// `target/fmu/binary/<folder>/`, where `--binary-only` writes.
@@ -354,6 +303,23 @@ pub fn pack(entries: &[Entry]) -> Result<Vec<u8>, String> {
     Ok(cursor.into_inner())
 }
 
+/// The files of the FMU archive `bytes`, in archive order: name -> contents.
+pub fn archive_files(bytes: &[u8]) -> Result<Vec<(String, Vec<u8>)>, String> {
+    let mut archive = zip::ZipArchive::new(Cursor::new(bytes))
+        .map_err(|err| format!("not a zip archive: {err}"))?;
+    (0..archive.len())
+        .map(|i| {
+            let mut file = archive
+                .by_index(i)
+                .map_err(|err| format!("entry {i}: {err}"))?;
+            let mut contents = Vec::new();
+            file.read_to_end(&mut contents)
+                .map_err(|err| format!("cannot read {}: {err}", file.name()))?;
+            Ok((file.name().to_string(), contents))
+        })
+        .collect()
+}
+
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), String> {
     let dir = path.parent().expect("the FMU path has a directory");
     fs::create_dir_all(dir).map_err(|err| format!("cannot create {}: {err}", dir.display()))?;
@@ -367,7 +333,6 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), String> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::io::Read;
 
     fn sample_entries<'a>(library: &'a [u8]) -> [Entry<'a>; 3] {
         [

@@ -16,14 +16,13 @@
 //! workflow) instead of building this platform's.
 
 use std::fs;
-use std::io::Read;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use crate::digest::sha256_hex;
 use crate::licenses;
 use crate::package::{self, Entry};
 use crate::platform;
+use crate::reference;
 use crate::sbom;
 use crate::workspace::{self, display};
 
@@ -34,9 +33,6 @@ const EXPORTING_TOOL: &str = "phhs-fmu";
 const CYCLE: &str = "data/cycles/udds.csv";
 
 pub fn run(args: &[String]) -> Result<(), String> {
-    if args == ["--checks"] {
-        return checks();
-    }
     let mut fmu: Option<PathBuf> = None;
     let mut out = workspace::target_dir().join("release-bundle");
     let mut args = args.iter();
@@ -64,38 +60,6 @@ pub fn run(args: &[String]) -> Result<(), String> {
     Ok(())
 }
 
-/// `cargo xtask release --checks`: the release phase of `cargo xtask test`
-/// alone, on a fresh build of the FMU.
-fn checks() -> Result<(), String> {
-    let fmu = package::build(false)?;
-    fmu.print();
-    let python = reference_python()?;
-    let mut failures = Vec::new();
-    crate::release_checks::run(&fmu, &python, &mut failures);
-    if failures.is_empty() {
-        Ok(())
-    } else {
-        Err(format!("{} release checks failed", failures.len()))
-    }
-}
-
-/// The files of the FMU archive `bytes`: name -> contents.
-pub fn archive_files(bytes: &[u8]) -> Result<Vec<(String, Vec<u8>)>, String> {
-    let mut archive = zip::ZipArchive::new(std::io::Cursor::new(bytes))
-        .map_err(|err| format!("not a zip archive: {err}"))?;
-    (0..archive.len())
-        .map(|i| {
-            let mut file = archive
-                .by_index(i)
-                .map_err(|err| format!("entry {i}: {err}"))?;
-            let mut contents = Vec::new();
-            file.read_to_end(&mut contents)
-                .map_err(|err| format!("cannot read {}: {err}", file.name()))?;
-            Ok((file.name().to_string(), contents))
-        })
-        .collect()
-}
-
 /// The value of `attribute` on the description's root element.
 fn root_attribute(description: &str, attribute: &str) -> Result<String, String> {
     let root = description
@@ -112,7 +76,7 @@ fn root_attribute(description: &str, attribute: &str) -> Result<String, String> 
 /// Writes the bundle of `fmu` into `out`; returns the files written.
 pub fn write_bundle(fmu: &Path, out: &Path) -> Result<Vec<PathBuf>, String> {
     let bytes = fs::read(fmu).map_err(|err| format!("cannot read {}: {err}", display(fmu)))?;
-    let files = archive_files(&bytes).map_err(|err| format!("{}: {err}", display(fmu)))?;
+    let files = package::archive_files(&bytes).map_err(|err| format!("{}: {err}", display(fmu)))?;
     let description = files
         .iter()
         .find(|(name, _)| name == package::DESCRIPTION_ENTRY)
@@ -194,7 +158,7 @@ fn write_cross_check(
             "the FMU has no {host} library, so this machine cannot compute its reference results"
         ));
     }
-    let python = reference_python()?;
+    let python = reference::python()?;
     let folder = |platform: &str| {
         root.join("fmus/2.0/cs")
             .join(platform)
@@ -205,7 +169,7 @@ fn write_cross_check(
     let first = folder(host);
     fs::create_dir_all(&first)
         .map_err(|err| format!("cannot create {}: {err}", display(&first)))?;
-    let mut command = reference_command(&python, "write");
+    let mut command = reference::command(&python, "write");
     command
         .arg("--fmu")
         .arg(fmu)
@@ -234,7 +198,7 @@ fn write_cross_check(
                 .map_err(|err| format!("cannot copy {}: {err}", display(&entry.path())))?;
         }
     }
-    let mut validate = reference_command(&python, "validate-repo");
+    let mut validate = reference::command(&python, "validate-repo");
     validate
         .arg("--repo")
         .arg(root)
@@ -261,22 +225,6 @@ fn read_me(model_name: &str, version: &str, host: &str, platforms: &[&str]) -> S
         fmpy = "0.3.32",
         platforms = platforms.join(", "),
     )
-}
-
-/// The test venv's python (fmpy, numpy), set up as for the test suite.
-fn reference_python() -> Result<PathBuf, String> {
-    let requirements = workspace::root().join("tests/python/requirements.txt");
-    workspace::python_venv(&[requirements], "requirements.sha256", "release:")
-}
-
-pub fn reference_command(python: &Path, subcommand: &str) -> Command {
-    let mut command = Command::new(python);
-    command
-        .arg(workspace::root().join("scripts/release/reference.py"))
-        .arg(subcommand)
-        .current_dir(workspace::root())
-        .env("PYTHONDONTWRITEBYTECODE", "1");
-    command
 }
 
 /// The files under `dir`, zipped in sorted order with fixed metadata.

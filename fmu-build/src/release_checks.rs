@@ -29,6 +29,7 @@ use crate::licenses;
 use crate::merge::{self, Rename};
 use crate::package::{self, BuiltFmu};
 use crate::platform::{self, Platform};
+use crate::reference;
 use crate::release;
 use crate::tools;
 use crate::workspace::{self, display};
@@ -67,7 +68,7 @@ pub fn run(fmu: &BuiltFmu, python: &Path, failures: &mut Vec<String>) {
 /// The library at `entry` of the FMU at `fmu`.
 fn fmu_file(fmu: &Path, entry: &str) -> Result<Vec<u8>, String> {
     let bytes = library::read_file(fmu)?;
-    release::archive_files(&bytes)?
+    package::archive_files(&bytes)?
         .into_iter()
         .find(|(name, _)| name == entry)
         .map(|(_, contents)| contents)
@@ -124,7 +125,7 @@ fn cargo_tree_crates(rust_target: &str) -> Result<Vec<(String, String)>, String>
 }
 
 fn licence_check(fmu: &Path, rust_targets: &[&str]) -> Result<usize, String> {
-    let files = release::archive_files(&library::read_file(fmu)?)?;
+    let files = package::archive_files(&library::read_file(fmu)?)?;
     let names: Vec<String> = files.iter().map(|(name, _)| name.clone()).collect();
     let index = files
         .iter()
@@ -150,7 +151,7 @@ fn licence_check(fmu: &Path, rust_targets: &[&str]) -> Result<usize, String> {
 
 fn licence_texts(fmu: &Path) -> Result<String, String> {
     let count = licence_check(fmu, &[platform::LINUX64.rust_target])?;
-    let files = release::archive_files(&library::read_file(fmu)?)?;
+    let files = package::archive_files(&library::read_file(fmu)?)?;
     let texts = files
         .iter()
         .filter(|(name, _)| {
@@ -201,7 +202,7 @@ fn plain_build(fmu: &Path, python: &Path) -> Result<String, String> {
     ]);
     workspace::run_checked(&mut build, "cargo build --release --lib")?;
     let plain = workspace::target_dir().join("release").join("libphhs.so");
-    let mut compare = release::reference_command(python, "compare");
+    let mut compare = reference::command(python, "compare");
     compare.arg("--fmu").arg(fmu).arg("--library").arg(&plain);
     workspace::run_checked(
         &mut compare,
@@ -368,7 +369,7 @@ fn merged(fmu: &Path, python: &Path) -> Result<String, String> {
     )?;
     let out = work.join("phhs.fmu");
     let built = merge::run(&[ours.clone(), second.clone()], &[], &out)?;
-    let files = release::archive_files(&library::read_file(&out)?)?;
+    let files = package::archive_files(&library::read_file(&out)?)?;
     for entry in ["binaries/linux64/phhs.so", "binaries/aarch64-linux/phhs.so"] {
         if !files.iter().any(|(name, _)| name == entry) {
             return Err(format!("the merged FMU has no {entry}"));
@@ -385,19 +386,19 @@ fn merged(fmu: &Path, python: &Path) -> Result<String, String> {
         ],
     )?;
     let reference = reference_dir();
-    let mut validate = release::reference_command(python, "validate-fmu");
+    let mut validate = reference::command(python, "validate-fmu");
     validate
         .arg("--fmu")
         .arg(&out)
         .args(["--platform", "linux64"]);
     workspace::run_checked(&mut validate, "fmpy.validate_fmu of the merged FMU")?;
-    let mut check = release::reference_command(python, "check");
+    let mut check = reference::command(python, "check");
     check.arg("--fmu").arg(&out).arg("--dir").arg(&reference);
     workspace::run_checked(&mut check, "the UDDS run of the merged FMU")?;
     let variant = work.join("phhs-aarch64-linux.fmu");
     let rename = Rename::parse("aarch64-linux=linux64")?;
     merge::run(std::slice::from_ref(&second), &[rename], &variant)?;
-    let variant_files = release::archive_files(&library::read_file(&variant)?)?;
+    let variant_files = package::archive_files(&library::read_file(&variant)?)?;
     let variant_binaries: Vec<&str> = variant_files
         .iter()
         .map(|(name, _)| name.as_str())

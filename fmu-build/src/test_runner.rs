@@ -33,6 +33,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
     for arg in args {
         match arg.as_str() {
             "--quick" => quick = true,
+            "--release-checks" if args.len() == 1 => return release_checks_alone(),
             other => return Err(format!("test: unknown option `{other}`")),
         }
     }
@@ -132,6 +133,23 @@ fn robustness(failures: &mut Vec<String>) {
             Ok(status) => fail(failures, format!("[robust] {what}: FAILED ({status})")),
             Err(err) => fail(failures, format!("[robust] {what}: FAILED to start: {err}")),
         }
+    }
+}
+
+/// `--release-checks`: the FMU build and the release checks alone.
+fn release_checks_alone() -> Result<(), String> {
+    let fmu = package::build(false)?;
+    fmu.print();
+    let mut failures = Vec::new();
+    release_phase(
+        &fmu,
+        &workspace::root().join("tests").join("python"),
+        &mut failures,
+    );
+    if failures.is_empty() {
+        Ok(())
+    } else {
+        Err(format!("{} release checks failed", failures.len()))
     }
 }
 

@@ -61,7 +61,10 @@ def test_packed_description_is_the_committed_one(packed_fmu, schema):
     with zipfile.ZipFile(packed_fmu) as archive:
         packed = archive.read("modelDescription.xml")
         names = archive.namelist()
-    assert names == ["modelDescription.xml", "binaries/linux64/phhs.so", "documentation/index.html"]
+    assert names[:3] == ["modelDescription.xml", "binaries/linux64/phhs.so", "documentation/index.html"]
+    # Then the licence texts: the index first, the crates' folders in order.
+    assert names[3] == "documentation/licenses/index.txt"
+    assert names[4:] == sorted(names[4:]) and all(n.startswith("documentation/licenses/") for n in names[4:])
     assert packed == COMMITTED.read_bytes()
     assert_valid(schema, packed, "the FMU's modelDescription.xml")
 
