@@ -374,6 +374,19 @@ mod tests {
     }
 
     #[test]
+    fn the_archive_files_come_back_in_order() {
+        let archive = pack(&[Entry::file("a.txt", b"A"), Entry::file("b/c.txt", b"C")]).unwrap();
+        let files = archive_files(&archive).unwrap();
+        assert_eq!(
+            files,
+            [
+                ("a.txt".to_string(), b"A".to_vec()),
+                ("b/c.txt".to_string(), b"C".to_vec())
+            ]
+        );
+    }
+
+    #[test]
     fn drift_is_reported_with_the_line_and_the_fix() {
         let dir = std::env::temp_dir().join(format!("phhs-drift-{}", std::process::id()));
         fs::create_dir_all(dir.join("modelDescription")).unwrap();

@@ -283,20 +283,6 @@ mod tests {
     }
 
     #[test]
-    fn the_archive_files_come_back_in_order() {
-        let archive =
-            package::pack(&[Entry::file("a.txt", b"A"), Entry::file("b/c.txt", b"C")]).unwrap();
-        let files = archive_files(&archive).unwrap();
-        assert_eq!(
-            files,
-            [
-                ("a.txt".to_string(), b"A".to_vec()),
-                ("b/c.txt".to_string(), b"C".to_vec())
-            ]
-        );
-    }
-
-    #[test]
     fn the_read_me_names_the_experiment_and_the_platforms() {
         let text = read_me("PHHS", "0.1.0", "linux64", &["linux64", "win64"]);
         assert!(text.contains("UDDS"));
