@@ -94,8 +94,14 @@ fn link_flags(platform: &Platform) -> &'static [&'static str] {
         // A build id derived from the contents ties the stripped library to
         // its debug file.
         Format::Elf => &["-Clink-arg=-Wl,--build-id=sha1"],
-        // No time stamp in the headers; the .pdb named without its path.
-        Format::Pe => &["-Clink-arg=/Brepro", "-Clink-arg=/PDBALTPATH:%_PDB%"],
+        // The C runtime linked in, so the DLL loads without the Visual C++
+        // redistributable; no time stamp in the headers; the .pdb named
+        // without its path.
+        Format::Pe => &[
+            "-Ctarget-feature=+crt-static",
+            "-Clink-arg=/Brepro",
+            "-Clink-arg=/PDBALTPATH:%_PDB%",
+        ],
         Format::MachO => &[],
     }
 }

@@ -311,8 +311,9 @@ fn index_text(rows: &[IndexRow]) -> String {
     let mut text = String::from(
         "Licences of the code compiled into the PHHS FMU's libraries.\n\
          Each crate's own licence files are in the folder <crate>-<version>/ beside\n\
-         this index. The libraries link dynamically to the operating system's C\n\
-         library and nothing else.\n\n",
+         this index. The libraries link dynamically to the operating system's own\n\
+         libraries only (the C library on Linux, libSystem on macOS, the system DLLs\n\
+         on Windows, where the C runtime is linked in).\n\n",
     );
     text += &line(["crate", "version", "license (SPDX)", "files"]);
     for row in rows {

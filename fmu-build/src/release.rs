@@ -4,7 +4,7 @@
 //!
 //! - `phhs-<version>.fmu` and `phhs-<version>.fmu.sha256` (`sha256sum -c`);
 //! - `phhs-<version>.cdx.json`, the CycloneDX SBOM of the crates in its
-//!   libraries ([`crate::sbom`]);
+//!   libraries ([`crate::sbom`]), validated against the CycloneDX 1.5 schema;
 //! - `cross-check/`, reference results of a UDDS run in the layout of the
 //!   FMI cross-check repository, `fmus/2.0/cs/<platform>/phhs-fmu/<version>/
 //!   PHHS/` with `PHHS.fmu`, `PHHS_in.csv`, `PHHS_ref.csv`, `PHHS_ref.opt`
@@ -125,7 +125,11 @@ pub fn write_bundle(fmu: &Path, out: &Path) -> Result<Vec<PathBuf>, String> {
     };
     let bom = sbom::cyclonedx(&subject, &crates, &sbom::lock_checksums(&lock));
     let bom_text = serde_json::to_string_pretty(&bom).map_err(|err| err.to_string())? + "\n";
-    write(&format!("phhs-{version}.cdx.json"), bom_text.as_bytes())?;
+    let sbom_path = write(&format!("phhs-{version}.cdx.json"), bom_text.as_bytes())?;
+    let python = reference::python()?;
+    let mut validate = reference::command(&python, "validate-sbom");
+    validate.arg("--sbom").arg(&sbom_path);
+    workspace::run_checked(&mut validate, "the SBOM's schema validation")?;
 
     let cross_check = out.join("cross-check");
     let platforms: Vec<&str> = CROSS_CHECK_PLATFORMS
@@ -136,7 +140,14 @@ pub fn write_bundle(fmu: &Path, out: &Path) -> Result<Vec<PathBuf>, String> {
                 .any(|(name, _)| name.starts_with(&format!("binaries/{p}/")))
         })
         .collect();
-    write_cross_check(fmu, &cross_check, &platforms, &version, &model_name)?;
+    write_cross_check(
+        &python,
+        fmu,
+        &cross_check,
+        &platforms,
+        &version,
+        &model_name,
+    )?;
     let archive = zip_tree(&cross_check)?;
     write(&format!("phhs-{version}-cross-check.zip"), &archive)?;
     written.push(cross_check);
@@ -146,6 +157,7 @@ pub fn write_bundle(fmu: &Path, out: &Path) -> Result<Vec<PathBuf>, String> {
 /// The cross-check tree for `platforms`: the reference run on this host's
 /// platform, copied to the others, then validated.
 fn write_cross_check(
+    python: &Path,
     fmu: &Path,
     root: &Path,
     platforms: &[&str],
@@ -158,7 +170,6 @@ fn write_cross_check(
             "the FMU has no {host} library, so this machine cannot compute its reference results"
         ));
     }
-    let python = reference::python()?;
     let folder = |platform: &str| {
         root.join("fmus/2.0/cs")
             .join(platform)
@@ -169,7 +180,7 @@ fn write_cross_check(
     let first = folder(host);
     fs::create_dir_all(&first)
         .map_err(|err| format!("cannot create {}: {err}", display(&first)))?;
-    let mut command = reference::command(&python, "write");
+    let mut command = reference::command(python, "write");
     command
         .arg("--fmu")
         .arg(fmu)
@@ -198,7 +209,7 @@ fn write_cross_check(
                 .map_err(|err| format!("cannot copy {}: {err}", display(&entry.path())))?;
         }
     }
-    let mut validate = reference::command(&python, "validate-repo");
+    let mut validate = reference::command(python, "validate-repo");
     validate
         .arg("--repo")
         .arg(root)

@@ -18,6 +18,9 @@ repository, and the checks a release runs with them.
     reference.py validate-repo --repo DIR --fmus N
         fmpy.cross_check.validate_vendor_repo on DIR finds no problem in
         exactly N FMUs
+    reference.py validate-sbom --sbom FILE
+        FILE is valid CycloneDX 1.5 JSON (the strict schema of
+        cyclonedx-python-lib)
 
 Every command exits non-zero with one line per problem.
 """
@@ -199,6 +202,17 @@ def validate_repo(args) -> list[str]:
     return problems
 
 
+def validate_sbom(args) -> list[str]:
+    from cyclonedx.schema import SchemaVersion
+    from cyclonedx.validation.json import JsonStrictValidator
+
+    error = JsonStrictValidator(SchemaVersion.V1_5).validate_str(pathlib.Path(args.sbom).read_text())
+    if error is not None:
+        return [f"{args.sbom}: {error}"]
+    print(f"reference: {args.sbom} is valid CycloneDX 1.5")
+    return []
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     commands = parser.add_subparsers(dest="command", required=True)
@@ -224,6 +238,9 @@ def main() -> int:
     p.add_argument("--repo", required=True)
     p.add_argument("--fmus", type=int, required=True)
     p.set_defaults(run=validate_repo)
+    p = commands.add_parser("validate-sbom")
+    p.add_argument("--sbom", required=True)
+    p.set_defaults(run=validate_sbom)
     args = parser.parse_args()
     problems = args.run(args)
     for problem in problems:
