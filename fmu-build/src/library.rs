@@ -302,6 +302,18 @@ mod tests {
     }
 
     #[test]
+    fn each_format_gets_its_linker_flags() {
+        use crate::platform::{AARCH64_DARWIN, AARCH64_LINUX, LINUX64, WIN64};
+        for platform in [LINUX64, AARCH64_LINUX] {
+            assert_eq!(link_flags(&platform), ["-Clink-arg=-Wl,--build-id=sha1"]);
+        }
+        let windows = link_flags(&WIN64);
+        assert!(windows.contains(&"-Ctarget-feature=+crt-static"));
+        assert!(windows.contains(&"-Clink-arg=/Brepro"));
+        assert!(link_flags(&AARCH64_DARWIN).is_empty());
+    }
+
+    #[test]
     fn the_target_directory_is_remapped_after_the_workspace() {
         let target = workspace::fmu_dir().join("cargo-target");
         let flags = remap_flags(&target);

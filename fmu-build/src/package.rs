@@ -387,6 +387,16 @@ mod tests {
     }
 
     #[test]
+    fn a_one_platform_fmu_uses_the_folder_fmi2_importers_look_in() {
+        use crate::platform::{AARCH64_DARWIN, AARCH64_LINUX, LINUX64, WIN64, X86_64_DARWIN};
+        assert_eq!(fmi2_folder(&LINUX64), "linux64");
+        assert_eq!(fmi2_folder(&AARCH64_LINUX), "linux64");
+        assert_eq!(fmi2_folder(&X86_64_DARWIN), "darwin64");
+        assert_eq!(fmi2_folder(&AARCH64_DARWIN), "darwin64");
+        assert_eq!(fmi2_folder(&WIN64), "win64");
+    }
+
+    #[test]
     fn drift_is_reported_with_the_line_and_the_fix() {
         let dir = std::env::temp_dir().join(format!("phhs-drift-{}", std::process::id()));
         fs::create_dir_all(dir.join("modelDescription")).unwrap();

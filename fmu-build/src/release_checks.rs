@@ -407,19 +407,18 @@ fn merged(fmu: &Path, python: &Path) -> Result<String, String> {
     if variant_binaries != ["binaries/linux64/phhs.so"] {
         return Err(format!("--rename gave {variant_binaries:?}"));
     }
+    // The GUID's first group zeroed; the description text changed (the
+    // GUID hashes the interface, not the description attribute).
     let guid = phhs::description::guid();
-    let refusals = [
-        ("another GUID", guid.replace(&guid[1..9], "00000000")),
-        ("another description", String::from("x")),
+    let other_guid = guid.replace(&guid[1..9], "00000000");
+    let refusals: [(&str, &dyn Fn(String) -> String); 2] = [
+        ("another GUID", &|d: String| d.replace(guid, &other_guid)),
+        ("another description", &|d: String| {
+            d.replace("description=\"Parallel", "description=\"A parallel")
+        }),
     ];
-    for (what, replacement) in refusals {
-        let stale = artefact_copy(&ours, &work.join("stale"), &platform::WIN64, |d| {
-            if what == "another GUID" {
-                d.replace(guid, &replacement)
-            } else {
-                d.replace("description=\"Parallel", "description=\"A parallel")
-            }
-        })?;
+    for (what, edit) in refusals {
+        let stale = artefact_copy(&ours, &work.join("stale"), &platform::WIN64, edit)?;
         match merge::run(&[ours.clone(), stale], &[], &work.join("refused.fmu")) {
             Err(message) if message.contains("another interface") => {}
             Err(message) => {
