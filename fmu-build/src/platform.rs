@@ -48,52 +48,74 @@ pub struct Platform {
     pub format: Format,
 }
 
-pub const LINUX64: Platform = Platform {
-    folder: "linux64",
-    rust_target: "x86_64-unknown-linux-gnu",
-    build_target: "x86_64-unknown-linux-gnu.2.17",
-    host: ("linux", "x86_64"),
-    linker: Linker::Zig,
-    format: Format::Elf,
-};
+impl Platform {
+    const fn new(
+        folder: &'static str,
+        rust_target: &'static str,
+        build_target: &'static str,
+        host: (&'static str, &'static str),
+        linker: Linker,
+        format: Format,
+    ) -> Platform {
+        Platform {
+            folder,
+            rust_target,
+            build_target,
+            host,
+            linker,
+            format,
+        }
+    }
+}
 
-pub const AARCH64_LINUX: Platform = Platform {
-    folder: "aarch64-linux",
-    rust_target: "aarch64-unknown-linux-gnu",
-    build_target: "aarch64-unknown-linux-gnu.2.17",
-    host: ("linux", "aarch64"),
-    linker: Linker::Zig,
-    format: Format::Elf,
-};
+const GNU_X86_64: &str = "x86_64-unknown-linux-gnu";
+const GNU_AARCH64: &str = "aarch64-unknown-linux-gnu";
+const MSVC_X86_64: &str = "x86_64-pc-windows-msvc";
+const DARWIN_X86_64: &str = "x86_64-apple-darwin";
+const DARWIN_AARCH64: &str = "aarch64-apple-darwin";
 
-pub const WIN64: Platform = Platform {
-    folder: "win64",
-    rust_target: "x86_64-pc-windows-msvc",
-    build_target: "x86_64-pc-windows-msvc",
-    host: ("windows", "x86_64"),
-    linker: Linker::Native,
-    format: Format::Pe,
-};
-
+pub const LINUX64: Platform = Platform::new(
+    "linux64",
+    GNU_X86_64,
+    "x86_64-unknown-linux-gnu.2.17",
+    ("linux", "x86_64"),
+    Linker::Zig,
+    Format::Elf,
+);
+pub const AARCH64_LINUX: Platform = Platform::new(
+    "aarch64-linux",
+    GNU_AARCH64,
+    "aarch64-unknown-linux-gnu.2.17",
+    ("linux", "aarch64"),
+    Linker::Zig,
+    Format::Elf,
+);
+pub const WIN64: Platform = Platform::new(
+    "win64",
+    MSVC_X86_64,
+    MSVC_X86_64,
+    ("windows", "x86_64"),
+    Linker::Native,
+    Format::Pe,
+);
 /// The Intel slice of `darwin64`.
-pub const X86_64_DARWIN: Platform = Platform {
-    folder: "x86_64-darwin",
-    rust_target: "x86_64-apple-darwin",
-    build_target: "x86_64-apple-darwin",
-    host: ("macos", "x86_64"),
-    linker: Linker::Native,
-    format: Format::MachO,
-};
-
+pub const X86_64_DARWIN: Platform = Platform::new(
+    "x86_64-darwin",
+    DARWIN_X86_64,
+    DARWIN_X86_64,
+    ("macos", "x86_64"),
+    Linker::Native,
+    Format::MachO,
+);
 /// The Apple-silicon slice of `darwin64`.
-pub const AARCH64_DARWIN: Platform = Platform {
-    folder: "aarch64-darwin",
-    rust_target: "aarch64-apple-darwin",
-    build_target: "aarch64-apple-darwin",
-    host: ("macos", "aarch64"),
-    linker: Linker::Native,
-    format: Format::MachO,
-};
+pub const AARCH64_DARWIN: Platform = Platform::new(
+    "aarch64-darwin",
+    DARWIN_AARCH64,
+    DARWIN_AARCH64,
+    ("macos", "aarch64"),
+    Linker::Native,
+    Format::MachO,
+);
 
 /// Every platform a release builds, one CI job each.
 pub const ALL: [Platform; 5] = [LINUX64, AARCH64_LINUX, WIN64, X86_64_DARWIN, AARCH64_DARWIN];
