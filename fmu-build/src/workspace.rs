@@ -5,14 +5,22 @@ use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use crate::package;
+use crate::digest::sha256_hex;
 
-/// The workspace root (the `phhs` package), one level above this crate.
+/// Names another copy of the workspace for the xtask to build instead of
+/// its own (the reproducibility check builds a copy at another path).
+pub const ROOT_OVERRIDE_VAR: &str = "PHHS_WORKSPACE_ROOT";
+
+/// The workspace root (the `phhs` package), one level above this crate, or
+/// the copy named by [`ROOT_OVERRIDE_VAR`].
 pub fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .expect("fmu-build lives inside the workspace")
-        .to_path_buf()
+    match std::env::var_os(ROOT_OVERRIDE_VAR) {
+        Some(dir) if !dir.is_empty() => PathBuf::from(dir),
+        _ => Path::new(env!("CARGO_MANIFEST_DIR"))
+            .parent()
+            .expect("fmu-build lives inside the workspace")
+            .to_path_buf(),
+    }
 }
 
 /// `target/` of the workspace, honouring `CARGO_TARGET_DIR`.
@@ -26,6 +34,12 @@ pub fn target_dir() -> PathBuf {
 /// `target/fmu/`, where the FMU and everything made for it go.
 pub fn fmu_dir() -> PathBuf {
     target_dir().join("fmu")
+}
+
+/// `target/tools/`, where the build tools the xtask installs on first use
+/// live (zig, cargo-zigbuild, actionlint).
+pub fn tools_dir() -> PathBuf {
+    target_dir().join("tools")
 }
 
 /// The cargo that runs this xtask, so nested builds use the same toolchain.
@@ -45,6 +59,23 @@ pub fn run_checked(command: &mut Command, what: &str) -> Result<(), String> {
         Ok(())
     } else {
         Err(format!("{what} failed ({status})"))
+    }
+}
+
+/// Runs `command` and returns what it printed on stdout; fails with `what`
+/// and its stderr if it fails.
+pub fn output_checked(command: &mut Command, what: &str) -> Result<Vec<u8>, String> {
+    let output = command
+        .output()
+        .map_err(|err| format!("{what}: cannot start {}: {err}", program(command)))?;
+    if output.status.success() {
+        Ok(output.stdout)
+    } else {
+        Err(format!(
+            "{what} failed ({}): {}",
+            output.status,
+            String::from_utf8_lossy(&output.stderr).trim()
+        ))
     }
 }
 
@@ -81,6 +112,16 @@ pub fn python_venv(
     stamp_name: &str,
     prefix: &str,
 ) -> Result<PathBuf, String> {
+    python_venv_at(&target_dir().join("venv"), requirements, stamp_name, prefix)
+}
+
+/// [`python_venv`] for the venv at `venv`.
+pub fn python_venv_at(
+    venv: &Path,
+    requirements: &[PathBuf],
+    stamp_name: &str,
+    prefix: &str,
+) -> Result<PathBuf, String> {
     let mut fingerprint = Vec::new();
     for file in requirements {
         let bytes =
@@ -88,16 +129,15 @@ pub fn python_venv(
         fingerprint.extend_from_slice(display(file).as_bytes());
         fingerprint.extend_from_slice(&bytes);
     }
-    let venv = target_dir().join("venv");
     let python = venv.join("bin").join("python");
     if !python.is_file() {
-        println!("{prefix} creating the Python venv {}", display(&venv));
+        println!("{prefix} creating the Python venv {}", display(venv));
         let mut command = Command::new("python3");
-        command.args(["-m", "venv"]).arg(&venv);
+        command.args(["-m", "venv"]).arg(venv);
         run_checked(&mut command, "python3 -m venv (is python3-venv installed?)")?;
     }
     let stamp = venv.join(stamp_name);
-    let wanted = package::sha256_hex(&fingerprint);
+    let wanted = sha256_hex(&fingerprint);
     if fs::read_to_string(&stamp).ok().as_deref() != Some(wanted.as_str()) {
         let mut command = Command::new(&python);
         command.args(["-m", "pip", "install", "--disable-pip-version-check", "-q"]);
