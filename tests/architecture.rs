@@ -291,7 +291,7 @@ fn source_root() -> PathBuf {
 }
 
 /// The source folders of the crates whose folders must read top-down.
-const CRATES: &[&str] = &["src"];
+const CRATES: &[&str] = &["src", "fmu-build/src"];
 
 /// A circle in `graph`, if there is one: the modules along it.
 fn find_circle(graph: &BTreeMap<String, BTreeSet<String>>) -> Option<Vec<String>> {
