@@ -311,7 +311,7 @@ fn dp_schedule_notices_departures_once() {
     let params = schedule_params(Cycle::Jp1015);
     let (model, raised) = run_schedule(params, Cycle::Jp1015, 1.0, 2.0);
     assert_eq!(raised, Notices::DEPARTED_FROM_CYCLE);
-    let message = model.notice_message(Notices::DEPARTED_FROM_CYCLE);
+    let message = model.notice_message(Notices::DEPARTED_FROM_CYCLE, 0.0);
     assert!(
         message.contains("jp1015") && message.contains("departs"),
         "{message}"
@@ -323,7 +323,7 @@ fn dp_schedule_notices_departures_once() {
     };
     let (model, raised) = run_schedule(changed, Cycle::Jp1015, 1.0, 0.0);
     assert_eq!(raised, Notices::PARAMETERS_DIFFER);
-    let message = model.notice_message(Notices::PARAMETERS_DIFFER);
+    let message = model.notice_message(Notices::PARAMETERS_DIFFER, 0.0);
     assert!(
         message.contains("pump.efficiency") && message.contains("0.95"),
         "{message}"

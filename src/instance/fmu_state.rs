@@ -31,6 +31,20 @@ impl StateHandle {
     }
 }
 
+/// A state handle as the call log shows it: the `fmi2FMUstate` pointer.
+fn handle_text(handle: Option<StateHandle>) -> String {
+    handle.map_or("NULL".to_owned(), |h| format!("{:#x}", h.raw()))
+}
+
+/// The `FMUstate*` argument of `fmi2GetFMUstate` and `fmi2FreeFMUstate`: what
+/// it points to on entry, `None` when the pointer itself is NULL.
+fn state_argument(on_entry: Option<Option<StateHandle>>) -> String {
+    match on_entry {
+        Some(handle) => format!("*FMUstate = {}", handle_text(handle)),
+        None => "FMUstate = NULL".to_owned(),
+    }
+}
+
 impl Instance {
     fn snapshot(&self) -> Snapshot {
         Snapshot {
@@ -93,7 +107,9 @@ impl Instance {
     /// `fmi2GetFMUstate`: `state` holds NULL (save into a new state) or a
     /// state of this instance (overwrite it).
     pub fn get_fmu_state(&mut self, state: Arg<&mut Option<StateHandle>>) -> Status {
-        self.call(Function::GetFmuState, String::new, |inst| {
+        let on_entry = state.as_deref().ok().copied();
+        let shown = move || state_argument(on_entry);
+        self.call(Function::GetFmuState, shown, |inst| {
             let state = state?;
             *state = Some(inst.store(*state, inst.snapshot())?);
             Ok(Status::Ok)
@@ -102,7 +118,8 @@ impl Instance {
 
     /// `fmi2SetFMUstate`.
     pub fn set_fmu_state(&mut self, state: Option<StateHandle>) -> Status {
-        self.call(Function::SetFmuState, String::new, |inst| {
+        let shown = || format!("FMUstate = {}", handle_text(state));
+        self.call(Function::SetFmuState, shown, |inst| {
             let handle = state.ok_or("FMUstate is NULL")?;
             let snapshot = *inst.saved(handle)?;
             inst.restore(&snapshot);
@@ -113,7 +130,9 @@ impl Instance {
     /// `fmi2FreeFMUstate`: frees the state and sets the handle to NULL; a
     /// NULL handle is nothing to free.
     pub fn free_fmu_state(&mut self, state: Arg<&mut Option<StateHandle>>) -> Status {
-        self.call(Function::FreeFmuState, String::new, |inst| {
+        let on_entry = state.as_deref().ok().copied();
+        let shown = move || state_argument(on_entry);
+        self.call(Function::FreeFmuState, shown, |inst| {
             let state = state?;
             if let Some(handle) = *state {
                 inst.saved(handle)?;
@@ -130,7 +149,8 @@ impl Instance {
         state: Option<StateHandle>,
         size: Arg<&mut usize>,
     ) -> Status {
-        self.call(Function::SerializedFmuStateSize, String::new, |inst| {
+        let shown = || format!("FMUstate = {}", handle_text(state));
+        self.call(Function::SerializedFmuStateSize, shown, |inst| {
             let size = size?;
             inst.saved(state.ok_or("FMUstate is NULL")?)?;
             *size = snapshot::serialized_len(description::guid().len());
@@ -145,7 +165,9 @@ impl Instance {
         state: Option<StateHandle>,
         buffer: Arg<&mut [u8]>,
     ) -> Status {
-        self.call(Function::SerializeFmuState, String::new, |inst| {
+        let size = buffer.as_deref().map_or(0, <[u8]>::len);
+        let shown = move || format!("FMUstate = {}, size = {size}", handle_text(state));
+        self.call(Function::SerializeFmuState, shown, |inst| {
             let buffer = buffer?;
             let snapshot = inst.saved(state.ok_or("FMUstate is NULL")?)?;
             let bytes = snapshot::encode(snapshot, description::guid());
@@ -168,7 +190,8 @@ impl Instance {
         bytes: Arg<&[u8]>,
         state: Arg<&mut Option<StateHandle>>,
     ) -> Status {
-        self.call(Function::DeSerializeFmuState, String::new, |inst| {
+        let shown = || format!("size = {}", bytes.map_or(0, <[u8]>::len));
+        self.call(Function::DeSerializeFmuState, shown, |inst| {
             let (bytes, state) = (bytes?, state?);
             let snapshot = snapshot::decode(bytes, description::guid())?;
             *state = Some(inst.store(*state, snapshot)?);
@@ -300,5 +323,139 @@ mod tests {
         );
         assert_eq!(restored, None);
         assert!(lines.messages()[0].contains("fmi2DeSerializeFMUstate"));
+    }
+}
+
+/// FMU states taken inside 1 s stages, serialized and restored into other
+/// instances, in every control mode over whole cycles.
+#[cfg(test)]
+mod continuation_tests {
+    use super::super::master::{fingerprint, stage_inputs, started, Master};
+    use super::super::Lifecycle;
+    use super::*;
+    use crate::model::{ControlMode, Cycle};
+
+    /// The serialized FMU state of `inst`.
+    fn serialized(inst: &mut Instance) -> Vec<u8> {
+        let mut handle = None;
+        assert_eq!(inst.get_fmu_state(Ok(&mut handle)), Status::Ok);
+        let mut size = 0;
+        assert_eq!(
+            inst.serialized_fmu_state_size(handle, Ok(&mut size)),
+            Status::Ok
+        );
+        let mut blob = vec![0; size];
+        assert_eq!(inst.serialize_fmu_state(handle, Ok(&mut blob)), Status::Ok);
+        assert_eq!(inst.free_fmu_state(Ok(&mut handle)), Status::Ok);
+        blob
+    }
+
+    /// `blob` restored into `inst`.
+    fn restore(inst: &mut Instance, blob: &[u8]) {
+        let mut handle = None;
+        assert_eq!(
+            inst.de_serialize_fmu_state(Ok(blob), Ok(&mut handle)),
+            Status::Ok
+        );
+        assert_eq!(inst.set_fmu_state(handle), Status::Ok);
+        assert_eq!(inst.free_fmu_state(Ok(&mut handle)), Status::Ok);
+        assert_eq!(inst.lifecycle(), Lifecycle::StepComplete);
+    }
+
+    /// What a run shows after every step: its status, its outputs and what
+    /// it logged.
+    type Record = (Status, Vec<u64>, Vec<String>);
+
+    /// The whole of `cycle` in `mode` with steps of 0.1 s summed by the
+    /// master, on `stages`; with `cut_every`, the run moves to another
+    /// instance through its serialized state every that many steps (a fresh
+    /// instance every `fresh_every`-th time, else the one it left the last
+    /// time).
+    fn drive(
+        (mode, cycle): (ControlMode, Cycle),
+        stages: &[crate::model::Inputs],
+        cut_every: Option<usize>,
+        fresh_every: usize,
+    ) -> Vec<Record> {
+        let stop_s = stages.len() as f64;
+        let start = || {
+            let (mut inst, lines) = started(mode, cycle, 0.0, stop_s);
+            let warnings = [Some("logWarning".to_owned())];
+            assert_eq!(inst.set_debug_logging(true, Ok(&warnings)), Status::Ok);
+            (inst, lines)
+        };
+        let (mut inst, mut lines) = start();
+        let mut spare = None;
+        let mut master = Master::new(0.0, 0.1);
+        let mut records = Vec::new();
+        let mut cuts = 0;
+        while !master.done(stop_s) {
+            let k = records.len();
+            if cut_every.is_some_and(|n| k % n == n - 1) {
+                let blob = serialized(&mut inst);
+                cuts += 1;
+                let (mut next, next_lines) = match spare.take() {
+                    Some(pair) if cuts % fresh_every != 0 => pair,
+                    _ => start(),
+                };
+                restore(&mut next, &blob);
+                spare = Some((
+                    std::mem::replace(&mut inst, next),
+                    std::mem::replace(&mut lines, next_lines),
+                ));
+            }
+            let status = master.step(&mut inst, stages, stop_s);
+            let logged = lines.messages();
+            records.push((status, fingerprint(&mut inst), logged));
+        }
+        records
+    }
+
+    #[test]
+    fn restored_states_continue_bit_for_bit_from_inside_stages() {
+        let modes = [
+            (ControlMode::Fixed, Cycle::Udds),
+            (ControlMode::DpSchedule, Cycle::Udds),
+            (ControlMode::DpSchedule, Cycle::Jp1015),
+            (ControlMode::DpPolicy, Cycle::Udds),
+            (ControlMode::External, Cycle::Jp1015),
+        ];
+        for (mode, cycle) in modes {
+            let stages = stage_inputs(cycle, mode);
+            let whole = drive((mode, cycle), &stages, None, 1);
+            // Cuts every 3.7 s: at every tenth of a stage in turn.
+            let cut = drive((mode, cycle), &stages, Some(37), 40);
+            assert_eq!(whole.len(), cut.len());
+            let first_difference = whole.iter().zip(&cut).position(|(a, b)| a != b);
+            assert_eq!(first_difference, None, "{mode:?} on {cycle:?}");
+            assert!(
+                whole.iter().all(|(status, _, _)| *status == Status::Ok),
+                "{mode:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_restored_run_raises_no_notice_twice() {
+        // dpSchedule off its cycle from 100 s: the departure is noticed
+        // once, in the uninterrupted run and in the one moved around.
+        let mode = (ControlMode::DpSchedule, Cycle::Jp1015);
+        let mut stages = stage_inputs(mode.1, mode.0);
+        for inputs in &mut stages[100..] {
+            inputs.speed_mps += 3.0;
+        }
+        let whole = drive(mode, &stages, None, 1);
+        let cut = drive(mode, &stages, Some(53), 4);
+        let first_difference = whole.iter().zip(&cut).position(|(a, b)| a != b);
+        assert_eq!(first_difference, None);
+        let warned: Vec<usize> = (0..whole.len())
+            .filter(|&k| whole[k].0 == Status::Warning)
+            .collect();
+        assert_eq!(warned, [1000]);
+        assert!(
+            whole[1000].2[0].contains("at t = 100.000 s"),
+            "{:?}",
+            whole[1000].2
+        );
     }
 }

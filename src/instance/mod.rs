@@ -7,11 +7,14 @@
 //! [`Instance::call`], which checks the call sequence against the table in
 //! [`lifecycle`] and escalates the lifecycle state on failure.
 
+mod call_log;
 pub mod clock;
 mod cosim;
 mod fmu_state;
 pub mod lifecycle;
 pub mod logging;
+#[cfg(test)]
+mod master;
 mod outputs;
 pub mod resource;
 pub mod snapshot;
@@ -61,11 +64,19 @@ pub struct BadArgument {
 }
 
 impl BadArgument {
+    const NULL: &'static str = "is NULL";
+
     pub fn null(argument: &'static str) -> BadArgument {
         BadArgument {
             argument,
-            problem: "is NULL",
+            problem: Self::NULL,
         }
+    }
+
+    /// Whether the argument is a NULL pointer (and not, say, an impossible
+    /// length).
+    pub fn is_null(&self) -> bool {
+        self.problem == Self::NULL
     }
 }
 
@@ -319,8 +330,7 @@ impl Instance {
 
     /// `fmi2FreeInstance`.
     pub fn free_instance(self) {
-        self.log
-            .message(Status::Ok, Category::Calls, Function::FreeInstance.name());
+        self.log_call(Function::FreeInstance, String::new());
     }
 
     /// `fmi2SetDebugLogging`; an empty list of categories selects all of them.
@@ -332,15 +342,11 @@ impl Instance {
         self.call(
             Function::SetDebugLogging,
             || {
-                let categories = match categories {
-                    Ok(names) => names
-                        .iter()
-                        .map(|name| quoted_or_null(name.as_deref()))
-                        .collect::<Vec<_>>()
-                        .join(", "),
-                    Err(_) => "NULL".to_owned(),
-                };
-                format!("loggingOn = {logging_on}, categories = [{categories}]")
+                format!(
+                    "loggingOn = {}, categories = {}",
+                    call_log::boolean(logging_on),
+                    call_log::array(categories, |name| quoted_or_null(name.as_deref()))
+                )
             },
             |inst| {
                 let mut names = Vec::new();
@@ -361,9 +367,15 @@ impl Instance {
     pub fn setup_experiment(&mut self, start_time_s: f64, stop_time_s: Option<f64>) -> Status {
         self.call(
             Function::SetupExperiment,
-            || match stop_time_s {
-                Some(stop) => format!("startTime = {start_time_s}, stopTime = {stop}"),
-                None => format!("startTime = {start_time_s}, stopTime undefined"),
+            || {
+                let start = call_log::real(start_time_s);
+                match stop_time_s {
+                    Some(stop) => format!(
+                        "startTime = {start}, stopTimeDefined = fmi2True, stopTime = {}",
+                        call_log::real(stop)
+                    ),
+                    None => format!("startTime = {start}, stopTimeDefined = fmi2False"),
+                }
             },
             |inst| {
                 let start_ticks = clock::ticks_from_seconds(start_time_s)
@@ -658,19 +670,145 @@ mod tests {
         let messages = lines.messages();
         assert_eq!(
             messages[0],
-            "fmi2SetupExperiment(startTime = 0.5, stopTime undefined)"
+            "fmi2SetupExperiment(startTime = 0.5, stopTimeDefined = fmi2False)"
         );
         assert_eq!(
             messages[1],
-            "fmi2SetDebugLogging(loggingOn = true, categories = [\"logCalls\", NULL])"
+            "fmi2SetDebugLogging(loggingOn = fmi2True, categories = [\"logCalls\", NULL])"
         );
         let (mut inst, lines) = instance();
         assert_eq!(inst.set_debug_logging(true, Ok(&calls[..1])), Status::Ok);
         assert_eq!(inst.setup_experiment(0.0, Some(10.0)), Status::Ok);
+        assert_eq!(inst.enter_initialization_mode(), Status::Ok);
+        assert_eq!(inst.exit_initialization_mode(), Status::Ok);
+        let speed = crate::variables::value_reference("vehicle.speed").unwrap();
+        assert_eq!(inst.set_real(Ok(&[speed]), Ok(&[f64::NAN])), Status::Error);
+        let null = Err(BadArgument::null("value"));
+        assert_eq!(inst.set_real(Ok(&[speed]), null), Status::Error);
+        assert_eq!(inst.reset(), Status::Ok);
         assert_eq!(
-            lines.messages()[0],
-            "fmi2SetupExperiment(startTime = 0, stopTime = 10)"
+            inst.set_integer(Ok(&[speed, 7]), Ok(&[3, -1])),
+            Status::Error
         );
+        assert_eq!(inst.reset(), Status::Ok);
+        assert_eq!(inst.setup_experiment(0.0, Some(10.0)), Status::Ok);
+        assert_eq!(inst.enter_initialization_mode(), Status::Ok);
+        assert_eq!(inst.exit_initialization_mode(), Status::Ok);
+        assert_eq!(inst.do_step(0.0, 2.8421709430404007e-13, false), Status::Ok);
+        let calls: Vec<String> = lines
+            .take()
+            .into_iter()
+            .filter(|(_, category, _)| category == "logCalls")
+            .map(|(_, _, message)| message)
+            .collect();
+        assert_eq!(
+            calls,
+            [
+                "fmi2SetupExperiment(startTime = 0, stopTimeDefined = fmi2True, stopTime = 10)",
+                "fmi2EnterInitializationMode()",
+                "fmi2ExitInitializationMode()",
+                &format!("fmi2SetReal(vr = [{speed}], value = [NaN])"),
+                &format!("fmi2SetReal(vr = [{speed}], value = NULL)"),
+                "fmi2Reset()",
+                &format!("fmi2SetInteger(vr = [{speed}, 7], value = [3, -1])"),
+                "fmi2Reset()",
+                "fmi2SetupExperiment(startTime = 0, stopTimeDefined = fmi2True, stopTime = 10)",
+                "fmi2EnterInitializationMode()",
+                "fmi2ExitInitializationMode()",
+                "fmi2DoStep(currentCommunicationPoint = 0, communicationStepSize = 2.8421709430404007e-13, \
+                 noSetFMUStatePriorToCurrentPoint = fmi2False)",
+            ]
+        );
+    }
+
+    /// Every FMI function of the instance with logging of every category
+    /// on, good arguments and bad: no line shows a Rust form (`Ok(..)`,
+    /// `Some(..)`, a debug-printed struct), and the call lines show
+    /// booleans as `fmi2True`/`fmi2False`.
+    #[test]
+    fn no_log_line_shows_a_rust_form() {
+        let lines = Lines::default();
+        let mut logged = request(description::guid());
+        logged.logging_on = true;
+        let mut inst = Instance::instantiate(&logged, lines.sink()).unwrap();
+        let vrs: Vec<u32> = (0..crate::variables::VARIABLES.len() as u32).collect();
+        let mut reals = vec![0.0; vrs.len()];
+        let mut integers = vec![0; vrs.len()];
+        let mut booleans = vec![false; vrs.len()];
+        let null = BadArgument::null("value");
+        inst.set_debug_logging(true, Ok(&[]));
+        inst.set_debug_logging(false, Err(null));
+        inst.set_debug_logging(true, Ok(&[None]));
+        inst.reset();
+        inst.setup_experiment(f64::NAN, Some(f64::INFINITY));
+        inst.reset();
+        inst.setup_experiment(1e-300, Some(1e300));
+        inst.reset();
+        inst.setup_experiment(1e-300, Some(1e3));
+        inst.set_real(Ok(&vrs[..2]), Ok(&[f64::NAN, -0.0]));
+        inst.set_real(Ok(&vrs[..2]), Ok(&[1.0, 1e-320]));
+        inst.set_integer(Ok(&vrs[..1]), Err(null));
+        inst.enter_initialization_mode();
+        inst.exit_initialization_mode();
+        inst.get_real(Ok(&vrs), Ok(&mut reals));
+        inst.get_integer(Ok(&vrs), Ok(&mut integers));
+        inst.get_boolean(Ok(&vrs), Ok(&mut booleans));
+        inst.get_string(Ok(&vrs), Err(null));
+        inst.set_boolean(Err(null), Ok(()));
+        inst.set_string(Ok(&vrs), Ok(()));
+        let mut state = None;
+        inst.get_fmu_state(Ok(&mut state));
+        let mut size = 0;
+        inst.serialized_fmu_state_size(state, Ok(&mut size));
+        inst.serialize_fmu_state(state, Ok(&mut [0; 4]));
+        inst.de_serialize_fmu_state(Ok(b"PHHSSTAT"), Ok(&mut None));
+        inst.set_fmu_state(StateHandle::from_raw(77));
+        inst.free_fmu_state(Err(null));
+        inst.reset();
+        inst.setup_experiment(0.0, Some(1.0));
+        inst.enter_initialization_mode();
+        inst.exit_initialization_mode();
+        inst.set_fmu_state(state);
+        inst.do_step(0.0, 0.5, true);
+        inst.do_step(0.5, 1e-9, false);
+        inst.do_step(0.5, 0.0, false);
+        inst.reset();
+        inst.setup_experiment(0.0, Some(1.0));
+        inst.enter_initialization_mode();
+        inst.exit_initialization_mode();
+        inst.do_step(0.0, 2.0, true);
+        let mut time = 0.0;
+        let mut flag = false;
+        let mut status = Status::Ok;
+        let mut text = EMPTY_C_STRING;
+        inst.get_status(StatusKind::DoStepStatus, Ok(&mut status));
+        inst.get_real_status(StatusKind::LastSuccessfulTime, Ok(&mut time));
+        inst.get_integer_status(StatusKind::Other(42), Ok(&mut 0));
+        inst.get_boolean_status(StatusKind::Terminated, Ok(&mut flag));
+        inst.get_string_status(StatusKind::PendingStatus, Ok(&mut text));
+        inst.cancel_step();
+        inst.set_real_input_derivatives(Ok(&vrs[..1]), Ok(&[1]), Ok(&[0.0]));
+        inst.get_real_output_derivatives(Ok(&vrs[..1]), Ok(&[1]), Ok(&mut [0.0]));
+        inst.get_directional_derivative(Ok(&vrs[..1]), Ok(&vrs[..1]), Ok(&[1.0]), Err(null));
+        inst.reset();
+        inst.terminate();
+        inst.free_instance();
+        let logged = lines.take();
+        assert!(logged.len() > 60, "{}", logged.len());
+        for (_, category, message) in &logged {
+            for rust in ["Ok(", "Err(", "Some(", "None", "BadArgument", "{ "] {
+                assert!(!message.contains(rust), "{rust} in {message}");
+            }
+            if category == "logCalls" {
+                let words = message.split(|c: char| !c.is_alphanumeric());
+                assert!(
+                    words.clone().all(|w| w != "true" && w != "false"),
+                    "{message}"
+                );
+            }
+        }
+        let calls = logged.iter().filter(|(_, c, _)| c == "logCalls").count();
+        assert!(calls >= 50, "{calls} call lines");
     }
 
     #[test]

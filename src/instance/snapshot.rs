@@ -1,21 +1,23 @@
 //! The FMU state (`fmi2FMUstate`) as plain data, and its serialized form.
 //!
 //! A snapshot holds everything that makes one instance's simulation differ
-//! from another's: parameters, inputs, the model state, the clock and the
-//! lifecycle state. Never names, callbacks or pointers; the instance's
-//! logger and identity stay with the instance it is restored into.
+//! from another's, that is everything that decides its later outputs and
+//! log messages: parameters, inputs, the model state with the controller's
+//! memory, the clock and the lifecycle state. Never names, callbacks or
+//! pointers; the instance's logger and identity stay with the instance it
+//! is restored into.
 //!
-//! # Serialized form (format version 1)
+//! # Serialized form (format version 2)
 //!
 //! All integers and reals little-endian; reals are IEEE 754 binary64.
 //!
 //! | bytes | field |
 //! |---|---|
 //! | 8 | magic `PHHSSTAT` |
-//! | 2 | format version (u16) = 1 |
+//! | 2 | format version (u16) = 2 |
 //! | 2 | GUID length in bytes (u16) |
 //! | n | GUID (ASCII, as in `modelDescription.xml`) |
-//! | 4 | payload length in bytes (u32) = 290 |
+//! | 4 | payload length in bytes (u32) = 329 |
 //! | 1 | lifecycle state (u8, [`Lifecycle`] index) |
 //! | 8 | current time, ticks of 1 ns (i64) |
 //! | 8 | start time, ticks (i64) |
@@ -28,7 +30,25 @@
 //! | 8 | accumulator gas volume, m3 |
 //! | 8 | energy stored in the accumulator, J |
 //! | 8 x 8 | the cumulative energies, in the order of [`Energies`]' fields |
+//! | 31 | the controller's memory, [`ControlMemory`] (below) |
 //! | 8 | checksum: the first 8 bytes of the SHA-256 of all bytes before it |
+//!
+//! The controller's memory (new in version 2; version 1 ended the payload
+//! with the energies):
+//!
+//! | bytes | field |
+//! |---|---|
+//! | 1 | a `dpSchedule` decision is latched (u8, 0 or 1) |
+//! | 4 | the latched stage (u32; 0 when none) |
+//! | 1 | the latched option (u8, index into the schedule's options; 0 when none) |
+//! | 1 | the notices raised so far (u8, bits of [`Notices`]) |
+//! | 8 | departure from the cycle: time since the start of the run, s (0 until departed) |
+//! | 8 | departure: the vehicle speed, m/s (0 until departed) |
+//! | 8 | departure: the cycle's speed, m/s (0 until departed) |
+//!
+//! A blob of another version is refused with the reason: a version-1 blob
+//! lacks the controller's memory, and a `dpSchedule` run restored from it
+//! would not continue as the saved one.
 //!
 //! The GUID ties a blob to the interface and tables it was written with: a
 //! blob from another build is refused rather than misread. The checksum
@@ -37,21 +57,31 @@
 
 use sha2::{Digest, Sha256};
 
-use crate::model::{ControlMemory, ControlMode, Cycle, Energies, Inputs, Params, State};
+use crate::model::{ControlMemory, ControlMode, Cycle, Energies, Inputs, Notices, Params, State};
 
 use super::clock::{Clock, MAX_TIME_S, TICKS_PER_SECOND};
 use super::lifecycle::{Function, Lifecycle};
 
 pub const MAGIC: &[u8; 8] = b"PHHSSTAT";
-pub const FORMAT_VERSION: u16 = 1;
+pub const FORMAT_VERSION: u16 = 2;
 
 const REAL_PARAMETER_COUNT: usize = 19;
 const INPUT_COUNT: usize = 4;
 const ENERGY_COUNT: usize = 8;
 
+/// Size of the controller's memory in the payload.
+pub const CONTROL_MEMORY_LEN: usize = 1 + 4 + 1 + 1 + 3 * 8;
+
 /// Payload size in bytes (see the table in the module documentation).
-pub const PAYLOAD_LEN: usize =
-    1 + 8 + 8 + 1 + 8 + 4 + 4 + 8 * (REAL_PARAMETER_COUNT + INPUT_COUNT + 2 + ENERGY_COUNT);
+pub const PAYLOAD_LEN: usize = 1
+    + 8
+    + 8
+    + 1
+    + 8
+    + 4
+    + 4
+    + 8 * (REAL_PARAMETER_COUNT + INPUT_COUNT + 2 + ENERGY_COUNT)
+    + CONTROL_MEMORY_LEN;
 
 /// Size of the checksum that ends a serialized state.
 pub const CHECKSUM_LEN: usize = 8;
@@ -246,6 +276,7 @@ pub fn encode(snapshot: &Snapshot, guid: &str) -> Vec<u8> {
     for value in reals {
         out.extend_from_slice(&value.to_le_bytes());
     }
+    encode_control_memory(&mut out, &snapshot.model_state.control);
     debug_assert_eq!(out.len() - payload_start, PAYLOAD_LEN);
     let sum = checksum(&out);
     out.extend_from_slice(&sum);
@@ -321,6 +352,14 @@ pub fn decode(bytes: &[u8], guid: &str) -> Result<Snapshot, String> {
         return Err("serialized FMU state does not start with the PHHS magic bytes".to_owned());
     }
     let version = r.u16("the format version")?;
+    if version == 1 {
+        return Err(format!(
+            "serialized FMU state has format version 1, written by an earlier build that did not save the \
+             controller's memory (the latched dpSchedule decision, the notices raised), so it cannot \
+             continue as the saved run; this FMU reads version {FORMAT_VERSION}: save the state again \
+             with this build"
+        ));
+    }
     if version != FORMAT_VERSION {
         return Err(format!(
             "serialized FMU state has format version {version}; this FMU reads version {FORMAT_VERSION}"
@@ -394,6 +433,7 @@ fn decode_payload(r: &mut Reader) -> Result<Snapshot, String> {
     let inputs = inputs_from(r.reals("input")?);
     let [gas_volume_m3, stored_energy_j] = r.reals("accumulator state")?;
     let energy = energies_from(r.reals("energy")?);
+    let control = decode_control_memory(r)?;
     Ok(Snapshot {
         lifecycle,
         clock: Clock {
@@ -407,9 +447,128 @@ fn decode_payload(r: &mut Reader) -> Result<Snapshot, String> {
             gas_volume_m3,
             stored_energy_j,
             energy,
-            control: ControlMemory::default(),
+            control,
         },
     })
+}
+
+/// Writes the controller's memory (see the table in the module documentation).
+fn encode_control_memory(out: &mut Vec<u8>, memory: &ControlMemory) {
+    out.push(u8::from(memory.latched_stage.is_some()));
+    out.extend_from_slice(&memory.latched_stage.unwrap_or(0).to_le_bytes());
+    out.push(memory.latched_option);
+    out.push(memory.raised.bits());
+    for value in [
+        memory.departure_time_s,
+        memory.departure_speed_mps,
+        memory.departure_cycle_speed_mps,
+    ] {
+        out.extend_from_slice(&value.to_le_bytes());
+    }
+}
+
+/// Reads what [`encode_control_memory`] writes; anything it never writes
+/// (a flag other than 0 or 1, a stage or option without a latch, an
+/// unknown notice) is refused, so an accepted blob encodes back to itself.
+fn decode_control_memory(r: &mut Reader) -> Result<ControlMemory, String> {
+    let latched = r.u8("latch flag")?;
+    let stage = r.u32("latched stage")?;
+    let latched_option = r.u8("latched option")?;
+    let latched_stage = match latched {
+        0 if stage == 0 && latched_option == 0 => None,
+        0 => return Err(
+            "serialized FMU state has a latched stage or option although no decision is latched"
+                .to_owned(),
+        ),
+        1 => Some(stage),
+        other => {
+            return Err(format!(
+                "serialized FMU state has latch flag {other}; 0 or 1 expected"
+            ))
+        }
+    };
+    let bits = r.u8("notices")?;
+    let raised = Notices::from_bits(bits);
+    if raised.bits() != bits {
+        return Err(format!(
+            "serialized FMU state has notice bits {bits:#04x}; only {:#04x} are defined",
+            Notices::from_bits(u8::MAX).bits()
+        ));
+    }
+    let [departure_time_s, departure_speed_mps, departure_cycle_speed_mps] =
+        r.reals("departure")?;
+    Ok(ControlMemory {
+        latched_stage,
+        latched_option,
+        raised,
+        departure_time_s,
+        departure_speed_mps,
+        departure_cycle_speed_mps,
+    })
+}
+
+/// The controller's memory is one that a run in `params`' control mode can
+/// have: a latched decision only in `dpSchedule`, on a stage of its cycle
+/// and an option of its schedule; each notice only in a mode that raises
+/// it; the departure only once it is noticed.
+fn validate_control_memory(memory: &ControlMemory, params: &Params) -> Result<(), String> {
+    let mode = params.control_mode;
+    let schedule_only = [Notices::DEPARTED_FROM_CYCLE, Notices::PAST_END_OF_CYCLE];
+    let dp_mode = matches!(mode, ControlMode::DpSchedule | ControlMode::DpPolicy);
+    let raised_elsewhere = memory.raised.iter().find(|&notice| {
+        let schedule_notice = schedule_only.contains(&notice);
+        !dp_mode || (schedule_notice && mode != ControlMode::DpSchedule)
+    });
+    if let Some(notice) = raised_elsewhere {
+        return Err(format!(
+            "serialized FMU state has notice {:#04x} raised, which control.mode = {} never raises",
+            notice.bits(),
+            mode.name()
+        ));
+    }
+    let departure = [
+        memory.departure_time_s,
+        memory.departure_speed_mps,
+        memory.departure_cycle_speed_mps,
+    ];
+    let departed = memory.raised.contains(Notices::DEPARTED_FROM_CYCLE);
+    if departure
+        .iter()
+        .any(|&v| v < 0.0 || (!departed && v != 0.0))
+    {
+        return Err(format!(
+            "serialized FMU state has a departure from the cycle (t = {} s, {} m/s, cycle {} m/s) \
+             that {}",
+            departure[0],
+            departure[1],
+            departure[2],
+            if departed {
+                "is negative"
+            } else {
+                "was never noticed"
+            }
+        ));
+    }
+    let Some(stage) = memory.latched_stage else {
+        return Ok(());
+    };
+    if mode != ControlMode::DpSchedule {
+        return Err(format!(
+            "serialized FMU state has a latched dpSchedule decision, but control.mode = {}",
+            mode.name()
+        ));
+    }
+    let cycle = params.control_cycle;
+    let (stages, options) = crate::model::tables::baked_schedule_shape(cycle)
+        .map_err(|e| format!("serialized FMU state: {e}"))?;
+    if stage as usize >= stages || usize::from(memory.latched_option) >= options {
+        return Err(format!(
+            "serialized FMU state has option {} latched at stage {stage}; the {} schedule has {stages} stages of {options} options",
+            memory.latched_option,
+            cycle.name(),
+        ));
+    }
+    Ok(())
 }
 
 /// Values a snapshot taken from an instance always satisfies.
@@ -467,7 +626,7 @@ fn validate(s: &Snapshot) -> Result<(), String> {
             .validate()
             .map_err(|e| format!("serialized FMU state has invalid parameters: {e}"))?;
     }
-    Ok(())
+    validate_control_memory(&s.model_state.control, &s.params)
 }
 
 #[cfg(test)]
@@ -516,10 +675,152 @@ mod tests {
         }
     }
 
+    /// A `dpSchedule` run mid-stage, having departed from its cycle.
+    fn scheduled() -> Snapshot {
+        let mut s = sample();
+        s.params.control_mode = ControlMode::DpSchedule;
+        s.model_state.control = ControlMemory {
+            latched_stage: Some(200),
+            latched_option: 17,
+            raised: Notices::DEPARTED_FROM_CYCLE,
+            departure_time_s: 150.25,
+            departure_speed_mps: 10.5,
+            departure_cycle_speed_mps: 9.75,
+        };
+        s
+    }
+
+    /// `blob` in the layout of format version 1: without the controller's
+    /// memory, resealed.
+    fn as_version_1(blob: &[u8]) -> Vec<u8> {
+        let payload_start = payload_offset();
+        let memory_start = payload_start + PAYLOAD_LEN - CONTROL_MEMORY_LEN;
+        let mut old = blob[..memory_start].to_vec();
+        old[8..10].copy_from_slice(&1u16.to_le_bytes());
+        let old_len = (PAYLOAD_LEN - CONTROL_MEMORY_LEN) as u32;
+        old[payload_start - 4..payload_start].copy_from_slice(&old_len.to_le_bytes());
+        let sum = checksum(&old);
+        old.extend_from_slice(&sum);
+        old
+    }
+
     #[test]
     fn payload_length_matches_the_documented_table() {
-        assert_eq!(PAYLOAD_LEN, 298);
-        assert_eq!(serialized_len(GUID.len()), 8 + 2 + 2 + 38 + 4 + 298 + 8);
+        assert_eq!(CONTROL_MEMORY_LEN, 31);
+        assert_eq!(PAYLOAD_LEN, 298 + 31);
+        assert_eq!(serialized_len(GUID.len()), 8 + 2 + 2 + 38 + 4 + 329 + 8);
+    }
+
+    #[test]
+    fn the_controller_memory_round_trips() {
+        let s = scheduled();
+        let blob = encode(&s, GUID);
+        assert_eq!(decode(&blob, GUID), Ok(s));
+        let memory =
+            &blob[payload_offset() + PAYLOAD_LEN - CONTROL_MEMORY_LEN..][..CONTROL_MEMORY_LEN];
+        assert_eq!(memory[0], 1);
+        assert_eq!(memory[1..5], 200u32.to_le_bytes());
+        assert_eq!(memory[5], 17);
+        assert_eq!(memory[6], Notices::DEPARTED_FROM_CYCLE.bits());
+        assert_eq!(memory[7..15], 150.25f64.to_le_bytes());
+        let mut policy = sample();
+        policy.params.control_mode = ControlMode::DpPolicy;
+        policy.model_state.control.raised = Notices::PARAMETERS_DIFFER;
+        assert_eq!(decode(&encode(&policy, GUID), GUID), Ok(policy));
+    }
+
+    #[test]
+    fn version_1_blobs_are_refused_with_the_reason() {
+        for s in [sample(), scheduled()] {
+            let old = as_version_1(&encode(&s, GUID));
+            let err = decode(&old, GUID).unwrap_err();
+            assert!(
+                err.starts_with(
+                    "serialized FMU state has format version 1, written by an earlier build"
+                ) && err.contains("controller's memory")
+                    && err.contains("reads version 2"),
+                "{err}"
+            );
+        }
+    }
+
+    #[test]
+    fn impossible_controller_memories_are_refused() {
+        let cases: [(fn(&mut Snapshot), &str); 9] = [
+            (
+                |s| s.model_state.control.latched_stage = Some(1_000_000),
+                "stages",
+            ),
+            (|s| s.model_state.control.latched_option = 200, "options"),
+            (
+                |s| s.params.control_mode = ControlMode::Fixed,
+                "never raises",
+            ),
+            (
+                |s| {
+                    s.params.control_mode = ControlMode::DpPolicy;
+                    s.model_state.control.raised = Notices::NONE;
+                    s.model_state.control.departure_time_s = 0.0;
+                    s.model_state.control.departure_speed_mps = 0.0;
+                    s.model_state.control.departure_cycle_speed_mps = 0.0;
+                },
+                "latched dpSchedule decision",
+            ),
+            (
+                |s| s.model_state.control.raised = Notices::NONE,
+                "never noticed",
+            ),
+            (
+                |s| s.model_state.control.departure_speed_mps = -1.0,
+                "negative",
+            ),
+            (
+                |s| s.model_state.control.raised = Notices::PAST_END_OF_CYCLE,
+                "never noticed",
+            ),
+            (
+                |s| {
+                    s.params.control_mode = ControlMode::DpPolicy;
+                    s.model_state.control.latched_stage = None;
+                    s.model_state.control.latched_option = 0;
+                },
+                "never raises",
+            ),
+            (
+                |s| s.model_state.control.departure_time_s = f64::INFINITY,
+                "non-finite departure",
+            ),
+        ];
+        for (change, reason) in cases {
+            let mut s = scheduled();
+            change(&mut s);
+            let err = decode(&encode(&s, GUID), GUID).unwrap_err();
+            assert!(err.contains(reason), "{reason}: {err}");
+        }
+        // What the encoder never writes.
+        let blob = encode(&scheduled(), GUID);
+        let memory = payload_offset() + PAYLOAD_LEN - CONTROL_MEMORY_LEN;
+        let reseal = |mut bytes: Vec<u8>| {
+            let n = bytes.len() - CHECKSUM_LEN;
+            let sum = checksum(&bytes[..n]);
+            bytes[n..].copy_from_slice(&sum);
+            bytes
+        };
+        let mut flag = blob.clone();
+        flag[memory] = 2;
+        assert!(decode(&reseal(flag), GUID)
+            .unwrap_err()
+            .contains("latch flag 2"));
+        let mut unlatched = blob.clone();
+        unlatched[memory] = 0;
+        assert!(decode(&reseal(unlatched), GUID)
+            .unwrap_err()
+            .contains("no decision is latched"));
+        let mut unknown = blob.clone();
+        unknown[memory + 6] |= 0x80;
+        assert!(decode(&reseal(unknown), GUID)
+            .unwrap_err()
+            .contains("notice bits 0x81"));
     }
 
     #[test]
@@ -551,7 +852,7 @@ mod tests {
         magic[0] ^= 0xff;
         assert!(decode(&magic, GUID).unwrap_err().contains("magic"));
         let mut version = blob.clone();
-        version[8] = 2;
+        version[8] = 3;
         assert!(decode(&version, GUID).unwrap_err().contains("version"));
         let mut guid = blob.clone();
         guid[13] ^= 0x01;

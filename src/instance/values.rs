@@ -9,6 +9,7 @@
 use crate::model::Inputs;
 use crate::variables::{self, Access, Variable, VARIABLES};
 
+use super::call_log;
 use super::outputs::OutputCache;
 use super::{Arg, BadArgument, Category, Function, Instance, Lifecycle, Status};
 
@@ -103,11 +104,12 @@ fn read_each<T>(
 }
 
 impl Instance {
-    /// The instance with its outputs brought up to date, for reading.
+    /// The instance with its outputs brought up to date, for reading (at
+    /// the model's time, since the start of the run).
     #[inline(always)]
     fn fresh(&mut self) -> &Instance {
         let clock = &self.clock;
-        self.outputs.refresh(&self.model, || clock.now_s());
+        self.outputs.refresh(&self.model, || clock.run_time_s());
         self
     }
 
@@ -211,10 +213,7 @@ fn no_strings(vrs: &[u32]) -> Result<Status, String> {
 }
 
 fn describe(vrs: Arg<&[u32]>) -> String {
-    match vrs {
-        Ok(vrs) => format!("vr = {vrs:?}"),
-        Err(_) => "vr = NULL".to_owned(),
-    }
+    format!("vr = {}", call_log::integers(vrs))
 }
 
 /// The value references and values of a call, checked for NULL; `nvr` =
@@ -350,7 +349,7 @@ impl Instance {
     pub fn set_real(&mut self, vrs: Arg<&[u32]>, values: Arg<&[f64]>) -> Status {
         self.call(
             Function::SetReal,
-            || format!("{}, value = {values:?}", describe(vrs)),
+            || format!("{}, value = {}", describe(vrs), call_log::reals(values)),
             |inst| {
                 let (vrs, values) = both(vrs, values)?;
                 // The parameters are copied only when one is set: a master
@@ -393,7 +392,7 @@ impl Instance {
     pub fn set_integer(&mut self, vrs: Arg<&[u32]>, values: Arg<&[i32]>) -> Status {
         self.call(
             Function::SetInteger,
-            || format!("{}, value = {values:?}", describe(vrs)),
+            || format!("{}, value = {}", describe(vrs), call_log::integers(values)),
             |inst| {
                 let (vrs, values) = both(vrs, values)?;
                 let mut params = *inst.model.params();

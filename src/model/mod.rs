@@ -123,8 +123,17 @@ impl Model {
         )
     }
 
-    /// The log message of one notice returned by [`Model::step`].
-    pub fn notice_message(&self, notice: Notices) -> String {
-        tables::notice_message(notice, self.params(), &self.state.control, &self.tables)
+    /// The log message of one notice returned by [`Model::step`]. The
+    /// model's times count from the start of the run; `run_start_s` is where
+    /// the run started on the importer's time axis, so that the message
+    /// gives its times on that axis too.
+    pub fn notice_message(&self, notice: Notices, run_start_s: f64) -> String {
+        tables::notice_message(
+            notice,
+            self.params(),
+            &self.state.control,
+            &self.tables,
+            run_start_s,
+        )
     }
 }

@@ -62,6 +62,15 @@ pub fn baked_schedule(cycle: Cycle) -> Result<Schedule, String> {
     decode_schedule(cycle, baked_schedule_bytes(cycle))
 }
 
+/// The number of stages and of options of the baked schedule of `cycle`,
+/// from its header alone (microseconds, where decoding it takes
+/// milliseconds).
+pub fn baked_schedule_shape(cycle: Cycle) -> Result<(usize, usize), String> {
+    ScheduleTable::decode_outline(baked_schedule_bytes(cycle))
+        .map(|(header, stages)| (stages, header.options.len()))
+        .map_err(|e| format!("the baked {} schedule is unusable: {e}", cycle.name()))
+}
+
 /// The baked policy, decoded from the embedded bytes (a fresh copy on every
 /// call, owned by the caller).
 pub fn baked_policy() -> Result<Policy, String> {
@@ -326,21 +335,39 @@ pub fn policy_step(
     }
 }
 
-/// The log message of one raised notice.
+/// A time `run_s` after the start of the run, on the importer's time axis
+/// where the run started at `run_start_s`: `t = 123.000 s (23.000 s into the
+/// run)`, or `t = 23.000 s` for a run that started at 0.
+fn time_in_run(run_s: f64, run_start_s: f64) -> String {
+    if run_start_s == 0.0 {
+        format!("t = {run_s:.3} s")
+    } else {
+        format!(
+            "t = {:.3} s ({run_s:.3} s into the run)",
+            run_start_s + run_s
+        )
+    }
+}
+
+/// The log message of one raised notice; `run_start_s` as for
+/// [`super::Model::notice_message`].
 pub fn notice_message(
     notice: Notices,
     params: &Params,
     memory: &ControlMemory,
     tables: &ModelTables,
+    run_start_s: f64,
 ) -> String {
     let mode = params.control_mode.name();
     let cycle = params.control_cycle.name();
     if notice == Notices::DEPARTED_FROM_CYCLE {
         format!(
-            "control.mode = {mode}: at t = {:.3} s the vehicle speed {:.3} m/s departs from the baked \
+            "control.mode = {mode}: at {} the vehicle speed {:.3} m/s departs from the baked \
              {cycle} cycle ({:.3} m/s); the schedule stays closed-loop in the accumulator state but \
              is no longer the optimum for this run",
-            memory.departure_time_s, memory.departure_speed_mps, memory.departure_cycle_speed_mps
+            time_in_run(memory.departure_time_s, run_start_s),
+            memory.departure_speed_mps,
+            memory.departure_cycle_speed_mps
         )
     } else if notice == Notices::PARAMETERS_DIFFER {
         let mismatch = match params.control_mode {
@@ -361,7 +388,8 @@ pub fn notice_message(
             .map_or(0.0, |s| s.stage_count() as f64 * s.stage_s());
         format!(
             "control.mode = {mode}: the run goes on past the end of the baked {cycle} cycle \
-             ({end} s); the clutch stays open from there"
+             (at {}); the clutch stays open from there",
+            time_in_run(end, run_start_s)
         )
     } else {
         format!("control.mode = {mode}: notice {:#04x}", notice.bits())
@@ -481,6 +509,17 @@ mod tests {
             message.starts_with("control.mode = dpPolicy: the baked policy is unusable: "),
             "{message}"
         );
+    }
+
+    #[test]
+    fn the_shape_of_a_schedule_is_that_of_the_decoded_one() {
+        for cycle in Cycle::ALL {
+            let schedule = baked_schedule(cycle).unwrap();
+            assert_eq!(
+                baked_schedule_shape(cycle),
+                Ok((schedule.stage_count(), schedule.options().len()))
+            );
+        }
     }
 
     #[test]

@@ -304,6 +304,15 @@ impl ScheduleTable {
         w.0
     }
 
+    /// The header and the number of stages of an encoded schedule, read
+    /// without decoding the rest: enough to check a decision saved against
+    /// it, at a fraction of the cost of [`ScheduleTable::decode`].
+    pub fn decode_outline(bytes: &[u8]) -> Result<(TableHeader, usize), String> {
+        let mut r = Reader { bytes, at: 0 };
+        let header = read_header(&mut r, TableKind::Schedule)?;
+        Ok((header, r.count(8)?))
+    }
+
     pub fn decode(bytes: &[u8]) -> Result<ScheduleTable, String> {
         let mut r = Reader { bytes, at: 0 };
         let header = read_header(&mut r, TableKind::Schedule)?;
