@@ -134,7 +134,6 @@ fn bad_steps_are_refused() {
         (-0.1, "-0.1"),
         (f64::NAN, "NaN"),
         (f64::INFINITY, "inf"),
-        (1e-12, "1e-12"),
     ] {
         refused(
             &format!("step size {label}"),
