@@ -245,6 +245,7 @@ pub fn schedule_run(problem: &Problem, schedule: &Schedule, step_s: f64) -> Run 
                 start.inputs,
                 t,
                 stage.duration_s / steps as f64,
+                0.0,
             );
             if i == 0 {
                 option = state

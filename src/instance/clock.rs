@@ -109,6 +109,12 @@ impl Clock {
         seconds(self.now_ticks.saturating_sub(self.start_ticks))
     }
 
+    /// The off-time tolerance at the current time: how far another time
+    /// may be from it and still be it.
+    pub fn tolerance_s(&self) -> f64 {
+        off_time_tolerance_s(self.now_s())
+    }
+
     /// The end tick of a communication step of `step_s` from
     /// `current_point_s`, after checking the step against the clock (see
     /// the module documentation): the tick nearest `current_point_s +

@@ -7,7 +7,7 @@ use std::ffi::CStr;
 use crate::model::State;
 
 use super::call_log;
-use super::clock::seconds;
+use super::clock::{self, seconds};
 use super::{Arg, Category, Function, Instance, Lifecycle, Status, EMPTY_C_STRING};
 
 /// The `fmi2StatusKind` argument of the `fmi2Get*Status` functions.
@@ -118,9 +118,12 @@ impl Instance {
                     return Ok(Status::Ok);
                 }
                 let before = inst.model.state;
-                let notices = inst
-                    .model
-                    .step(inst.clock.run_time_s(), seconds(end_ticks - now_ticks));
+                // A stage boundary within the tolerance of the step's ends
+                // is at that end (the master's rounding, not a stage).
+                let end_tolerance_s = clock::off_time_tolerance_s(seconds(end_ticks));
+                let model = &mut inst.model;
+                model.set_time_tolerance(inst.clock.tolerance_s().max(end_tolerance_s));
+                let notices = model.step(inst.clock.run_time_s(), seconds(end_ticks - now_ticks));
                 // Finite but absurd inputs or parameters (a torque demand of
                 // 1e308 N.m) can overflow; refuse rather than report infinity.
                 if !is_finite(&inst.model.state) {
@@ -554,6 +557,51 @@ mod time_tests {
             inputs.ratio_command,
         ];
         assert_eq!(inst.set_real(Ok(&vrs), Ok(&values)), Status::Ok);
+    }
+
+    /// Every energy of `a` within `relative` of that of `b`.
+    fn same_energies(a: &mut Instance, b: &mut Instance, relative: f64) -> bool {
+        let energies = crate::variables::VARIABLES
+            .iter()
+            .filter(|v| v.name.starts_with("energy.") || v.name == "accumulator.energy")
+            .map(|v| crate::variables::value_reference(v.name).unwrap())
+            .collect::<Vec<u32>>();
+        let read = |inst: &mut Instance| {
+            let mut values = vec![0.0; energies.len()];
+            assert_eq!(inst.get_real(Ok(&energies), Ok(&mut values)), Status::Ok);
+            values
+        };
+        let (a, b) = (read(a), read(b));
+        a.iter()
+            .zip(&b)
+            .all(|(x, y)| (x - y).abs() <= relative * y.abs())
+    }
+
+    #[test]
+    fn a_masters_drift_across_a_stage_boundary_is_no_stage() {
+        // 1 ms steps summed over 200 s drift some 10 ns off the multiples of
+        // 1 ms, so steps end a few ns past stage boundaries; from 3600.5 s,
+        // 0.1 s steps over the whole of JP 10-15 do too. The slivers are
+        // no stages: no decision taken from the inputs of the stage before,
+        // no notice, the energies of the run on exact multiples.
+        let mode = ControlMode::DpSchedule;
+        for (cycle, start_s, h, steps) in [
+            (Cycle::Udds, 0.0, 1e-3, 200_000u32),
+            (Cycle::Jp1015, 3600.5, 0.1, 6600),
+        ] {
+            let stages = stage_inputs(cycle, mode);
+            let seconds = f64::from(steps) * h;
+            let (mut summed, _) = started(mode, cycle, start_s, start_s + seconds);
+            let statuses = run(&mut summed, &stages, start_s, h, steps);
+            assert!(statuses.iter().all(|&s| s == Status::Ok), "{cycle:?}");
+            let (mut exact, _) = started(mode, cycle, 0.0, seconds);
+            let per_stage = (1.0 / h).round() as u32;
+            for k in 0..steps {
+                set_inputs(&mut exact, &stages[(k / per_stage) as usize]);
+                assert_eq!(exact.do_step(f64::from(k) * h, h, true), Status::Ok);
+            }
+            assert!(same_energies(&mut summed, &mut exact, 1e-9), "{cycle:?}");
+        }
     }
 
     #[test]

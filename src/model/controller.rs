@@ -70,11 +70,13 @@ pub struct ControlMemory {
 
 /// The decision for a step starting at `time_s` from `state` (without
 /// latching anything: see [`advance`]). `tables` are the model's, for the
-/// DP modes.
+/// DP modes; `tolerance_s` is that of the clock `time_s` comes from (see
+/// [`super::Model::set_time_tolerance`]).
 pub fn decide(
     drivetrain: &Drivetrain,
     tables: &ModelTables,
     time_s: f64,
+    tolerance_s: f64,
     state: &State,
     inputs: &Inputs,
 ) -> Decision {
@@ -91,7 +93,7 @@ pub fn decide(
             ratio: inputs.ratio_command,
         },
         ControlMode::DpSchedule => {
-            tables::schedule_decision(tables, drivetrain, time_s, state, inputs)
+            tables::schedule_decision(tables, drivetrain, time_s, tolerance_s, state, inputs)
         }
         ControlMode::DpPolicy => tables::policy_decision(tables, drivetrain, state, inputs),
     }
@@ -99,6 +101,7 @@ pub fn decide(
 
 /// Advances `state` from `time_s` by `duration_s` under the controller;
 /// returns the notices raised for the first time in this step.
+/// `tolerance_s` as for [`decide`].
 pub fn advance(
     drivetrain: &Drivetrain,
     tables: &ModelTables,
@@ -106,15 +109,22 @@ pub fn advance(
     inputs: &Inputs,
     time_s: f64,
     duration_s: f64,
+    tolerance_s: f64,
 ) -> Notices {
     let params = &drivetrain.params;
     match params.control_mode {
-        ControlMode::DpSchedule => {
-            tables::schedule_step(tables, drivetrain, state, inputs, time_s, duration_s)
-        }
+        ControlMode::DpSchedule => tables::schedule_step(
+            tables,
+            drivetrain,
+            state,
+            inputs,
+            time_s,
+            duration_s,
+            tolerance_s,
+        ),
         ControlMode::DpPolicy => tables::policy_step(tables, drivetrain, state, inputs, duration_s),
         ControlMode::Fixed | ControlMode::External => {
-            let decision = decide(drivetrain, tables, time_s, state, inputs);
+            let decision = decide(drivetrain, tables, time_s, tolerance_s, state, inputs);
             drivetrain.advance(state, inputs, &decision, duration_s);
             Notices::NONE
         }

@@ -27,6 +27,9 @@ pub struct Model {
     tables: ModelTables,
     pub inputs: Inputs,
     pub state: State,
+    /// The tolerance of the clock the model's times come from (see
+    /// [`Model::set_time_tolerance`]).
+    time_tolerance_s: f64,
 }
 
 impl Default for Model {
@@ -46,6 +49,7 @@ impl Model {
             tables: ModelTables::for_params(&params),
             inputs: Inputs::default(),
             state,
+            time_tolerance_s: 0.0,
         }
     }
 
@@ -89,12 +93,23 @@ impl Model {
         self.tables.check()
     }
 
+    /// Sets the tolerance of the clock the model's times come from: times
+    /// closer than `tolerance_s` are one time, so a `dpSchedule` stage
+    /// boundary within it of a step's start or end is taken as that start
+    /// or end (docs/model.md, "Controller modes"). 0, the default, for
+    /// exact times; the schedule allows at least for the rounding of
+    /// multiples of a step.
+    pub fn set_time_tolerance(&mut self, tolerance_s: f64) {
+        self.time_tolerance_s = tolerance_s;
+    }
+
     /// The controller's decision at `time_s` for the current state and inputs.
     pub fn decision(&self, time_s: f64) -> Decision {
         controller::decide(
             &self.drivetrain,
             &self.tables,
             time_s,
+            self.time_tolerance_s,
             &self.state,
             &self.inputs,
         )
@@ -120,6 +135,7 @@ impl Model {
             &self.inputs,
             time_s,
             duration_s,
+            self.time_tolerance_s,
         )
     }
 

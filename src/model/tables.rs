@@ -281,11 +281,12 @@ pub fn schedule_decision(
     tables: &ModelTables,
     drivetrain: &Drivetrain,
     time_s: f64,
+    tolerance_s: f64,
     state: &State,
     inputs: &Inputs,
 ) -> Decision {
     match tables.schedule() {
-        Some(s) => schedule::decision_at(s, drivetrain, state, inputs, time_s),
+        Some(s) => schedule::decision_at(s, drivetrain, state, inputs, time_s, tolerance_s),
         None => Decision::CLUTCH_OPEN,
     }
 }
@@ -297,9 +298,18 @@ pub fn schedule_step(
     inputs: &Inputs,
     time_s: f64,
     duration_s: f64,
+    tolerance_s: f64,
 ) -> Notices {
     match tables.schedule() {
-        Some(s) => schedule::step(s, drivetrain, state, inputs, time_s, duration_s),
+        Some(s) => schedule::step(
+            s,
+            drivetrain,
+            state,
+            inputs,
+            time_s,
+            duration_s,
+            tolerance_s,
+        ),
         None => {
             drivetrain.advance(state, inputs, &Decision::CLUTCH_OPEN, duration_s);
             Notices::NONE

@@ -21,6 +21,10 @@ use crate::model::params::{Inputs, Params};
 /// before the run counts as departed from the cycle.
 pub const DEPARTURE_TOLERANCE_MPS: f64 = 0.5;
 
+/// The least tolerance of a stage boundary, as a fraction of the stage: the
+/// rounding of times computed as multiples of a step.
+const BOUNDARY_ROUNDING: f64 = 1e-9;
+
 /// A baked schedule, ready to decide.
 #[derive(Clone, Debug)]
 pub struct Schedule {
@@ -69,10 +73,19 @@ impl Schedule {
         &self.table.header.options
     }
 
-    /// The stage that `time_s` falls in; a time within rounding of a stage
+    /// How far a time may be from a stage boundary and still be on it: the
+    /// caller's `tolerance_s` (its clock's, 0 for exact times), at least the
+    /// rounding of times computed as multiples of a step.
+    pub fn boundary_tolerance_s(&self, tolerance_s: f64) -> f64 {
+        tolerance_s.max(BOUNDARY_ROUNDING * self.stage_s())
+    }
+
+    /// The stage that `time_s` falls in; a time within the boundary
+    /// tolerance (see [`Schedule::boundary_tolerance_s`]) before a stage
     /// boundary belongs to the stage that starts there.
-    pub fn stage_at(&self, time_s: f64) -> usize {
-        let position = time_s / self.stage_s() + 1e-9;
+    pub fn stage_at(&self, time_s: f64, tolerance_s: f64) -> usize {
+        let position =
+            time_s / self.stage_s() + self.boundary_tolerance_s(tolerance_s) / self.stage_s();
         if position <= 0.0 {
             0
         } else {
@@ -117,8 +130,10 @@ impl Schedule {
     }
 
     /// The speed the cycle is at, at `time_s` (linear between boundaries).
-    pub fn cycle_speed_at(&self, time_s: f64) -> f64 {
-        let k = self.stage_at(time_s).min(self.stage_count() - 1);
+    pub fn cycle_speed_at(&self, time_s: f64, tolerance_s: f64) -> f64 {
+        let k = self
+            .stage_at(time_s, tolerance_s)
+            .min(self.stage_count() - 1);
         let along = (time_s / self.stage_s() - k as f64).clamp(0.0, 1.0);
         let a = f64::from(self.table.boundary_speed_mps[k]);
         let b = f64::from(self.table.boundary_speed_mps[k + 1]);
@@ -157,7 +172,12 @@ pub fn first_mismatch(
 }
 
 /// Runs `duration_s` from `time_s` under `schedule`; returns the notices
-/// raised for the first time.
+/// raised for the first time. `tolerance_s` is that of the caller's clock
+/// (0 for exact times): a step that ends within it past a stage boundary
+/// ends in the stage it started in, and one that starts within it before a
+/// boundary starts in the next, so that a master's rounding neither takes a
+/// stage's decision from the inputs of the stage before nor raises notices
+/// for a sliver of time.
 pub fn step(
     schedule: &Schedule,
     drivetrain: &Drivetrain,
@@ -165,6 +185,7 @@ pub fn step(
     inputs: &Inputs,
     time_s: f64,
     duration_s: f64,
+    tolerance_s: f64,
 ) -> Notices {
     let mut raised = Notices::NONE;
     let mut raise = |state: &mut State, notice: Notices| {
@@ -177,11 +198,11 @@ pub fn step(
         raise(state, Notices::PARAMETERS_DIFFER);
     }
     let dt = schedule.stage_s();
-    let tolerance = 1e-9 * dt;
+    let tolerance = schedule.boundary_tolerance_s(tolerance_s);
     let end = time_s + duration_s;
     let mut t = time_s;
     while end - t > tolerance || (t == time_s && duration_s > 0.0) {
-        let k = schedule.stage_at(t);
+        let k = schedule.stage_at(t, tolerance_s);
         if k >= schedule.stage_count() {
             raise(state, Notices::PAST_END_OF_CYCLE);
             drivetrain.advance(state, inputs, &Decision::CLUTCH_OPEN, end - t);
@@ -193,7 +214,7 @@ pub fn step(
             if !state.control.raised.contains(Notices::DEPARTED_FROM_CYCLE) {
                 state.control.departure_time_s = t;
                 state.control.departure_speed_mps = speed;
-                state.control.departure_cycle_speed_mps = schedule.cycle_speed_at(t);
+                state.control.departure_cycle_speed_mps = schedule.cycle_speed_at(t, tolerance_s);
             }
             raise(state, Notices::DEPARTED_FROM_CYCLE);
         }
@@ -219,15 +240,17 @@ pub fn step(
 }
 
 /// The decision in force at `time_s` (the latched one within its stage,
-/// else the one the next step will take), without changing anything.
+/// else the one the next step will take), without changing anything;
+/// `tolerance_s` as for [`step`].
 pub fn decision_at(
     schedule: &Schedule,
     drivetrain: &Drivetrain,
     state: &State,
     inputs: &Inputs,
     time_s: f64,
+    tolerance_s: f64,
 ) -> Decision {
-    let k = schedule.stage_at(time_s);
+    let k = schedule.stage_at(time_s, tolerance_s);
     if k >= schedule.stage_count() {
         return Decision::CLUTCH_OPEN;
     }
