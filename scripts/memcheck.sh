@@ -3,7 +3,10 @@
 # tests/c_host/host.c, on the RELEASE cdylib (the binary an FMU ships):
 #
 # 1. natively: a whole UDDS run in the fixed mode (13 690 steps of 0.1 s),
-#    whole UDDS and JP 10-15 runs in dpSchedule and dpPolicy, 10 000
+#    whole UDDS and JP 10-15 runs in dpSchedule and dpPolicy, a master that
+#    adds its step sizes (3000 x 0.1 s and 10^5 x 0.01 s, each closing on the
+#    stop time with its residual step) in every mode, FMU states cut inside a
+#    stage continued in a second instance, fmi2Reset after fmi2Error, 10 000
 #    instantiate/free cycles and 30 DP instantiate/step/free cycles (each
 #    decoding its tables, with FMU state restored in a second instance) with
 #    the resident set measured before and after, and five unload/reload

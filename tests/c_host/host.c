@@ -6,19 +6,26 @@
  * dpPolicy), instantiates and frees the FMU many times in the fixed mode
  * and in the DP modes (each DP instance decodes the tables it needs and
  * frees them with itself), and finally unloads and reloads the library
- * several times, using every mode in each load. The types below are
- * written from the FMI 2.0 standard's function signatures.
+ * several times, using every mode in each load. A master that keeps its
+ * time as a double and adds its step to it (3000 x 0.1 s and 10^5 x
+ * 0.01 s, each closing on the stop time with the residual step, 2.8e-13 s
+ * after the first) runs in every mode, every step fmi2OK; an FMU state
+ * taken inside a 1 s stage continues bit for bit in a second instance; and
+ * fmi2Reset after an fmi2Error starts over. The types below are written
+ * from the FMI 2.0 standard's function signatures.
  *
  * usage: host LIBRARY GUID CYCLE_DIR CYCLES [--no-rss] [--dp-cycles N]
- *             [--reloads N] [MODEL_DESCRIPTION]
- *   CYCLE_DIR   holds udds.csv and jp1015.csv (data/cycles)
- *   CYCLES      instantiate/free cycles in the fixed mode
- *   --dp-cycles instantiate/step/free cycles in the DP modes (default 30)
- *   --reloads   dlclose/dlopen rounds (default 5)
+ *             [--reloads N] [--long-steps N] [MODEL_DESCRIPTION]
+ *   CYCLE_DIR    holds udds.csv and jp1015.csv (data/cycles)
+ *   CYCLES       instantiate/free cycles in the fixed mode
+ *   --dp-cycles  instantiate/step/free cycles in the DP modes (default 30)
+ *   --reloads    dlclose/dlopen rounds (default 5)
+ *   --long-steps steps of 0.01 s the accumulating master sums (default 100000)
  *
  * Exit status 0 when every call returned what it should, the energy
  * balance of every cycle closed, a DP state restored in another instance
- * continued bit for bit, every dlclose really unloaded the library and
+ * continued bit for bit, the accumulating master reached its stop times
+ * with fmi2OK in every mode, every dlclose really unloaded the library and
  * (unless --no-rss) the resident set did not grow over the instantiate/free
  * cycles; 1 otherwise.
  */
@@ -255,11 +262,11 @@ static char *read_file(const char *path) {
 
 typedef struct {
     ValueReference speed, torque, energy, braking, recovered, reused, friction, losses,
-        discharged, traction, mode, cycle;
+        discharged, traction, mode, cycle, displacement_command, ratio_command;
 } Refs;
 
 /* Items of the ControlMode and DriveCycle enumerations. */
-enum { FIXED = 1, DP_SCHEDULE = 2, DP_POLICY = 3 };
+enum { FIXED = 1, DP_SCHEDULE = 2, DP_POLICY = 3, EXTERNAL = 4 };
 enum { UDDS = 1, JP1015 = 2 };
 
 typedef struct {
@@ -321,7 +328,10 @@ static void run_stages(const Api *api, Component c, const Refs *r, const Cycle *
 }
 
 static const char *mode_name(int mode) {
-    return mode == FIXED ? "fixed" : mode == DP_SCHEDULE ? "dpSchedule" : "dpPolicy";
+    return mode == FIXED         ? "fixed"
+           : mode == DP_SCHEDULE ? "dpSchedule"
+           : mode == DP_POLICY   ? "dpPolicy"
+                                 : "external";
 }
 
 /* A whole cycle in `mode`, `per_stage` steps per 1 s stage; checks the
@@ -449,6 +459,114 @@ static void dp_life(const Api *api, const char *guid, const Refs *r, const Cycle
     api->FreeInstance(c);
 }
 
+/* ---- a master that adds its step sizes ---- */
+
+/* Sets the inputs of stage `k` of `cycle` (in the external mode with the
+ * commands of a vehicle controller of its own: changing displacements, the
+ * clutch open one stage in five, both ratios). */
+static void set_stage_inputs(const Api *api, Component c, const Refs *r, const Cycle *cycle,
+                             size_t k, int mode) {
+    if (k >= cycle->n) k = cycle->n - 1;
+    const ValueReference vrs[4] = {r->speed, r->torque, r->displacement_command,
+                                   r->ratio_command};
+    const double values[4] = {cycle->stages[k].speed_mps, cycle->stages[k].torque_nm,
+                              mode == EXTERNAL ? 0.01e-3 * (double)(k % 5) : 0.0,
+                              mode == EXTERNAL && k % 7 >= 4 ? 5.0 : 2.5};
+    CALL_OK(api->SetReal(c, vrs, 4, values));
+}
+
+/* One step of at most `h` from the master's time `*t` (added to it), ending
+ * no later than `stop`, with the inputs of the stage its midpoint lies in;
+ * the status of fmi2DoStep. */
+static Status master_step(const Api *api, Component c, const Refs *r, const Cycle *cycle,
+                          int mode, double *t, double h, double stop) {
+    double step = stop - *t < h ? stop - *t : h;
+    set_stage_inputs(api, c, r, cycle, (size_t)floor(*t + 0.5 * step), mode);
+    Status st = api->DoStep(c, *t, step, 1);
+    *t += step;
+    return st;
+}
+
+/* `steps` steps of `h` summed by the master, then the residual step to the
+ * stop time steps * h; every step must be fmi2OK and the FMU end on the stop
+ * time. */
+static void accumulate(const Api *api, const char *guid, const Refs *r, const Cycle *cycle,
+                       int mode, double h, unsigned long steps) {
+    const double stop = (double)steps * h;
+    Component c = instantiate(api, guid, "accumulating");
+    if (!c) return;
+    set_mode(api, c, r, mode, cycle->item);
+    CALL_OK(api->SetupExperiment(c, 0, 0.0, 0.0, 1, stop));
+    CALL_OK(api->EnterInitializationMode(c));
+    CALL_OK(api->ExitInitializationMode(c));
+    double t = 0.0;
+    unsigned long not_ok = 0, done = 0;
+    for (; done < steps; done++) {
+        if (master_step(api, c, r, cycle, mode, &t, h, INFINITY) != OK) not_ok++;
+    }
+    double residual = stop - t;
+    if (t < stop) {
+        if (master_step(api, c, r, cycle, mode, &t, h, stop) != OK) not_ok++;
+        done++;
+    }
+    double end = NAN;
+    CALL_OK(api->GetRealStatus(c, 2 /* fmi2LastSuccessfulTime */, &end));
+    CHECK(not_ok == 0, "%s on %s, %lu x %g s summed: %lu steps not fmi2OK", mode_name(mode),
+          cycle->name, steps, h, not_ok);
+    CHECK(end == stop, "%s on %s: the FMU ends at %.17g s, not at the stop time %g s",
+          mode_name(mode), cycle->name, end, stop);
+    printf("host: %s on %s: %lu x %g s summed (residual %.3g s) then %lu steps, all fmi2OK; "
+           "fmi2LastSuccessfulTime %.17g s\n",
+           mode_name(mode), cycle->name, steps, h, residual, done, end);
+    CALL_OK(api->Terminate(c));
+    api->FreeInstance(c);
+}
+
+/* The master with 0.1 s steps in `mode` up to `cut` s (inside a stage),
+ * where its FMU state moves to a second instance through its serialized
+ * bytes; both continue 100 s and must agree bit for bit. Then the first,
+ * driven off-time into fmi2Error, is reset and runs again from the start. */
+static void cut_inside_a_stage(const Api *api, const char *guid, const Refs *r,
+                               const Cycle *cycle, int mode, double cut) {
+    Component c = initialized_in(api, guid, "cut", r, mode, cycle->item);
+    Component twin = initialized_in(api, guid, "twin", r, FIXED, UDDS);
+    if (!c || !twin) return;
+    double t = 0.0;
+    while (t < cut - 0.05) CALL_OK(master_step(api, c, r, cycle, mode, &t, 0.1, INFINITY));
+    FmuState state = NULL, copy = NULL;
+    size_t size = 0;
+    char *bytes = serialized_state(api, c, &state, &size);
+    CALL_OK(api->DeSerializeFMUstate(twin, bytes, size, &copy));
+    CALL_OK(api->SetFMUstate(twin, copy));
+    CALL_OK(api->FreeFMUstate(twin, &copy));
+    CALL_OK(api->FreeFMUstate(c, &state));
+    free(bytes);
+    double t_twin = t;
+    for (int k = 0; k < 1000; k++) {
+        CALL_OK(master_step(api, c, r, cycle, mode, &t, 0.1, INFINITY));
+        CALL_OK(master_step(api, twin, r, cycle, mode, &t_twin, 0.1, INFINITY));
+    }
+    double a[8], b[8];
+    outputs(api, c, r, a);
+    outputs(api, twin, r, b);
+    CHECK(memcmp(a, b, sizeof a) == 0,
+          "%s on %s: the state cut at %g s does not continue bit for bit", mode_name(mode),
+          cycle->name, cut);
+    api->FreeInstance(twin);
+
+    CHECK(api->DoStep(c, t + 3.0, 0.1, 1) == ERROR, "an off-time step must be refused");
+    CHECK(api->DoStep(c, t, 0.1, 1) == ERROR, "the error state allows no step");
+    CALL_OK(api->Reset(c));
+    set_mode(api, c, r, mode, cycle->item);
+    initialize(api, c);
+    t = 0.0;
+    for (int k = 0; k < 100; k++) CALL_OK(master_step(api, c, r, cycle, mode, &t, 0.1, INFINITY));
+    printf("host: %s on %s: the FMU state cut at %g s continues bit for bit in a second "
+           "instance; fmi2Reset after fmi2Error starts over\n",
+           mode_name(mode), cycle->name, cut);
+    api->FreeInstance(c);
+}
+
 /* The DP lives, turn about: dpSchedule on UDDS, dpSchedule on JP 10-15,
  * dpPolicy on JP 10-15. */
 static void dp_lives(const Api *api, const char *guid, const Refs *r, const Cycle cycles[2],
@@ -504,13 +622,13 @@ int main(int argc, char **argv) {
     if (argc < 5) {
         fprintf(stderr,
                 "usage: %s LIBRARY GUID CYCLE_DIR CYCLES [--no-rss] [--dp-cycles N] "
-                "[--reloads N] [MODEL_DESCRIPTION]\n",
+                "[--reloads N] [--long-steps N] [MODEL_DESCRIPTION]\n",
                 argv[0]);
         return 2;
     }
     const char *library = argv[1], *guid = argv[2], *cycle_dir = argv[3];
     unsigned long cycles = strtoul(argv[4], NULL, 10);
-    unsigned long dp_cycles = 30, reloads = 5;
+    unsigned long dp_cycles = 30, reloads = 5, long_steps = 100000;
     int check_rss = 1;
     const char *description_path = "modelDescription/modelDescription.xml";
     for (int i = 5; i < argc; i++) {
@@ -520,6 +638,8 @@ int main(int argc, char **argv) {
             dp_cycles = strtoul(argv[++i], NULL, 10);
         else if (strcmp(argv[i], "--reloads") == 0 && i + 1 < argc)
             reloads = strtoul(argv[++i], NULL, 10);
+        else if (strcmp(argv[i], "--long-steps") == 0 && i + 1 < argc)
+            long_steps = strtoul(argv[++i], NULL, 10);
         else
             description_path = argv[i];
     }
@@ -535,6 +655,8 @@ int main(int argc, char **argv) {
         vr_of(description, "energy.friction"),    vr_of(description, "energy.losses"),
         vr_of(description, "energy.discharged"),  vr_of(description, "energy.traction"),
         vr_of(description, "control.mode"),       vr_of(description, "control.cycle"),
+        vr_of(description, "control.displacementCommand"),
+        vr_of(description, "control.ratioCommand"),
     };
     free(description);
 
@@ -551,6 +673,23 @@ int main(int argc, char **argv) {
     for (int k = 0; k < 2; k++) {
         drive_cycle(&api, guid, &r, &drive[k], DP_SCHEDULE, 1);
         drive_cycle(&api, guid, &r, &drive[k], DP_POLICY, 1);
+    }
+
+    /* Every mode, with the cycle it runs on (10^5 x 0.01 s is 1000 s, past
+     * the end of JP 10-15: UDDS for all). */
+    const struct {
+        int mode;
+        const Cycle *cycle;
+    } modes[5] = {{FIXED, &drive[0]},
+                  {DP_SCHEDULE, &drive[0]},
+                  {DP_SCHEDULE, &drive[1]},
+                  {DP_POLICY, &drive[1]},
+                  {EXTERNAL, &drive[0]}};
+    for (int m = 0; m < 5; m++) {
+        accumulate(&api, guid, &r, modes[m].cycle, modes[m].mode, 0.1, 3000);
+        if (modes[m].mode != DP_SCHEDULE || modes[m].cycle == &drive[0])
+            accumulate(&api, guid, &r, &drive[0], modes[m].mode, 0.01, long_steps);
+        cut_inside_a_stage(&api, guid, &r, modes[m].cycle, modes[m].mode, 200.3);
     }
 
     /* Warm up (allocator pools), then measure. */
