@@ -466,7 +466,7 @@ mod tests {
 /// start times other than 0, and `fmi2Reset` after an error.
 #[cfg(test)]
 mod time_tests {
-    use super::super::master::{fingerprint, run, stage_inputs, started};
+    use super::super::master::{fingerprint, run, set_inputs, stage_inputs, started};
     use super::super::test_support::*;
     use super::*;
     use crate::model::{ControlMode, Cycle};
@@ -540,23 +540,6 @@ mod time_tests {
                 "{mode:?}"
             );
         }
-    }
-
-    fn set_inputs(inst: &mut Instance, inputs: &crate::model::Inputs) {
-        let names = [
-            "vehicle.speed",
-            "vehicle.torqueDemand",
-            "control.displacementCommand",
-            "control.ratioCommand",
-        ];
-        let vrs = names.map(|n| crate::variables::value_reference(n).unwrap());
-        let values = [
-            inputs.speed_mps,
-            inputs.torque_demand_nm,
-            inputs.displacement_command_m3_per_rev,
-            inputs.ratio_command,
-        ];
-        assert_eq!(inst.set_real(Ok(&vrs), Ok(&values)), Status::Ok);
     }
 
     /// Every energy of `a` within `relative` of that of `b`.

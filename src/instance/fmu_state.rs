@@ -251,15 +251,7 @@ mod tests {
     fn serialized_state_restores_into_a_fresh_instance() {
         let (mut inst, _) = initialized();
         drive(&mut inst, 150);
-        let mut handle = None;
-        assert_eq!(inst.get_fmu_state(Ok(&mut handle)), Status::Ok);
-        let mut size = 0;
-        assert_eq!(
-            inst.serialized_fmu_state_size(handle, Ok(&mut size)),
-            Status::Ok
-        );
-        let mut blob = vec![0; size];
-        assert_eq!(inst.serialize_fmu_state(handle, Ok(&mut blob)), Status::Ok);
+        let blob = super::super::master::serialized(&mut inst);
         drive(&mut inst, 50);
         let expected = outputs(&mut inst);
 
@@ -330,25 +322,10 @@ mod tests {
 /// instances, in every control mode over whole cycles.
 #[cfg(test)]
 mod continuation_tests {
-    use super::super::master::{fingerprint, stage_inputs, started, Master};
+    use super::super::master::{fingerprint, serialized, stage_inputs, started, Master};
     use super::super::Lifecycle;
     use super::*;
     use crate::model::{ControlMode, Cycle};
-
-    /// The serialized FMU state of `inst`.
-    fn serialized(inst: &mut Instance) -> Vec<u8> {
-        let mut handle = None;
-        assert_eq!(inst.get_fmu_state(Ok(&mut handle)), Status::Ok);
-        let mut size = 0;
-        assert_eq!(
-            inst.serialized_fmu_state_size(handle, Ok(&mut size)),
-            Status::Ok
-        );
-        let mut blob = vec![0; size];
-        assert_eq!(inst.serialize_fmu_state(handle, Ok(&mut blob)), Status::Ok);
-        assert_eq!(inst.free_fmu_state(Ok(&mut handle)), Status::Ok);
-        blob
-    }
 
     /// `blob` restored into `inst`.
     fn restore(inst: &mut Instance, blob: &[u8]) {

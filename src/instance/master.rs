@@ -49,6 +49,39 @@ pub fn started(mode: ControlMode, cycle: Cycle, start_s: f64, stop_s: f64) -> (I
     (inst, lines)
 }
 
+/// Sets every input of `inst` to `inputs`.
+pub fn set_inputs(inst: &mut Instance, inputs: &Inputs) {
+    let vrs = [
+        "vehicle.speed",
+        "vehicle.torqueDemand",
+        "control.displacementCommand",
+        "control.ratioCommand",
+    ]
+    .map(|name| value_reference(name).unwrap());
+    let values = [
+        inputs.speed_mps,
+        inputs.torque_demand_nm,
+        inputs.displacement_command_m3_per_rev,
+        inputs.ratio_command,
+    ];
+    assert_eq!(inst.set_real(Ok(&vrs), Ok(&values)), Status::Ok);
+}
+
+/// The FMU state of `inst`, serialized (the state itself freed again).
+pub fn serialized(inst: &mut Instance) -> Vec<u8> {
+    let mut handle = None;
+    assert_eq!(inst.get_fmu_state(Ok(&mut handle)), Status::Ok);
+    let mut size = 0;
+    assert_eq!(
+        inst.serialized_fmu_state_size(handle, Ok(&mut size)),
+        Status::Ok
+    );
+    let mut blob = vec![0; size];
+    assert_eq!(inst.serialize_fmu_state(handle, Ok(&mut blob)), Status::Ok);
+    assert_eq!(inst.free_fmu_state(Ok(&mut handle)), Status::Ok);
+    blob
+}
+
 /// Every output, as bits: what "the same outputs" compares.
 pub fn fingerprint(inst: &mut Instance) -> Vec<u64> {
     let outputs = |mask: u64| -> Vec<u32> { (0..64).filter(|vr| mask >> vr & 1 == 1).collect() };
@@ -108,20 +141,7 @@ impl Master {
     /// the inputs of its stage; the status of `fmi2DoStep`.
     pub fn step(&mut self, inst: &mut Instance, stages: &[Inputs], stop_s: f64) -> Status {
         let h = self.step_s.min(stop_s - self.time_s);
-        let inputs = stages[self.stage(h).min(stages.len() - 1)];
-        let vrs = [
-            value_reference("vehicle.speed").unwrap(),
-            value_reference("vehicle.torqueDemand").unwrap(),
-            value_reference("control.displacementCommand").unwrap(),
-            value_reference("control.ratioCommand").unwrap(),
-        ];
-        let values = [
-            inputs.speed_mps,
-            inputs.torque_demand_nm,
-            inputs.displacement_command_m3_per_rev,
-            inputs.ratio_command,
-        ];
-        assert_eq!(inst.set_real(Ok(&vrs), Ok(&values)), Status::Ok);
+        set_inputs(inst, &stages[self.stage(h).min(stages.len() - 1)]);
         let status = inst.do_step(self.time_s, h, false);
         self.time_s += h;
         status

@@ -746,7 +746,8 @@ mod tests {
 
     #[test]
     fn impossible_controller_memories_are_refused() {
-        let cases: [(fn(&mut Snapshot), &str); 9] = [
+        type Change = fn(&mut Snapshot);
+        let cases: [(Change, &str); 9] = [
             (
                 |s| s.model_state.control.latched_stage = Some(1_000_000),
                 "stages",

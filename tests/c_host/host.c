@@ -372,6 +372,16 @@ static char *serialized_state(const Api *api, Component c, FmuState *state, size
     return bytes;
 }
 
+/* Restores the `size` serialized bytes in instance `c` (through a state of
+ * its own, freed again) and frees the bytes. */
+static void restore_serialized(const Api *api, Component c, char *bytes, size_t size) {
+    FmuState copy = NULL;
+    CALL_OK(api->DeSerializeFMUstate(c, bytes, size, &copy));
+    CALL_OK(api->SetFMUstate(c, copy));
+    CALL_OK(api->FreeFMUstate(c, &copy));
+    free(bytes);
+}
+
 /* One instance's whole life, with an FMU state round trip and a refused call. */
 static void life(const Api *api, const char *guid, const Refs *r, unsigned long i) {
     char name[64];
@@ -382,13 +392,10 @@ static void life(const Api *api, const char *guid, const Refs *r, unsigned long 
     const double values[2] = {10.0 + (double)(i % 7), -1500.0};
     CALL_OK(api->SetReal(c, inputs, 2, values));
     for (int k = 0; k < 5; k++) CALL_OK(api->DoStep(c, k * 0.2, 0.2, 0));
-    FmuState state = NULL, copy = NULL;
+    FmuState state = NULL;
     size_t size = 0;
     char *bytes = serialized_state(api, c, &state, &size);
-    CALL_OK(api->DeSerializeFMUstate(c, bytes, size, &copy));
-    CALL_OK(api->SetFMUstate(c, copy));
-    CALL_OK(api->FreeFMUstate(c, &copy));
-    free(bytes);
+    restore_serialized(api, c, bytes, size);
     /* Every other instance is freed with its state still held by the FMU. */
     if (i % 2 == 0) CALL_OK(api->FreeFMUstate(c, &state));
     CHECK(api->DoStep(c, 1.0, -1.0, 0) == ERROR, "a negative step must be refused");
@@ -432,17 +439,16 @@ static void dp_life(const Api *api, const char *guid, const Refs *r, const Cycle
     }
     run_stages(api, c, r, cycle, 0, 30, 1);
 
-    FmuState state = NULL, copy = NULL;
+    FmuState state = NULL;
     size_t size = 0;
     char *bytes = serialized_state(api, c, &state, &size);
     Component twin = initialized_in(api, guid, "twin", r, FIXED, UDDS);
     if (twin) {
         run_stages(api, twin, r, cycle, 0, 5, 1);
-        CALL_OK(api->DeSerializeFMUstate(twin, bytes, size, &copy));
-        CALL_OK(api->SetFMUstate(twin, copy));
-        CALL_OK(api->FreeFMUstate(twin, &copy));
+        restore_serialized(api, twin, bytes, size);
+    } else {
+        free(bytes);
     }
-    free(bytes);
     run_stages(api, c, r, cycle, 30, 40, 1);
     if (twin) {
         run_stages(api, twin, r, cycle, 30, 40, 1);
@@ -533,14 +539,11 @@ static void cut_inside_a_stage(const Api *api, const char *guid, const Refs *r,
     if (!c || !twin) return;
     double t = 0.0;
     while (t < cut - 0.05) CALL_OK(master_step(api, c, r, cycle, mode, &t, 0.1, INFINITY));
-    FmuState state = NULL, copy = NULL;
+    FmuState state = NULL;
     size_t size = 0;
     char *bytes = serialized_state(api, c, &state, &size);
-    CALL_OK(api->DeSerializeFMUstate(twin, bytes, size, &copy));
-    CALL_OK(api->SetFMUstate(twin, copy));
-    CALL_OK(api->FreeFMUstate(twin, &copy));
+    restore_serialized(api, twin, bytes, size);
     CALL_OK(api->FreeFMUstate(c, &state));
-    free(bytes);
     double t_twin = t;
     for (int k = 0; k < 1000; k++) {
         CALL_OK(master_step(api, c, r, cycle, mode, &t, 0.1, INFINITY));
