@@ -104,9 +104,14 @@ impl Clock {
         seconds(self.start_ticks)
     }
 
-    /// The time since the start of the run: the model's time axis.
+    /// The time since the start of the run: the model's time axis. (Beyond
+    /// `i64` ticks, some 292 years, it stays at the largest time.)
+    #[inline]
     pub fn run_time_s(&self) -> f64 {
-        seconds(self.now_ticks.saturating_sub(self.start_ticks))
+        match self.now_ticks.checked_sub(self.start_ticks) {
+            Some(ticks) => seconds(ticks),
+            None => seconds(i64::MAX),
+        }
     }
 
     /// The off-time tolerance at the current time: how far another time

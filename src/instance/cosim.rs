@@ -118,17 +118,20 @@ impl Instance {
                     return Ok(Status::Ok);
                 }
                 let before = inst.model.state;
-                // A stage boundary within the tolerance of the step's ends
-                // is at that end (the master's rounding, not a stage).
-                let end_tolerance_s = clock::off_time_tolerance_s(seconds(end_ticks));
+                // A stage boundary within the tolerance of the step's end is
+                // at that end (the master's rounding, not a stage). The
+                // tolerance at the master's end is that at the FMU's (they
+                // differ by less than the tolerance), and it stays the
+                // clock's after the step.
                 let model = &mut inst.model;
-                model.set_time_tolerance(inst.clock.tolerance_s().max(end_tolerance_s));
+                model.set_time_tolerance(clock::off_time_tolerance_s(current_point_s + step_s));
                 let notices = model.step(inst.clock.run_time_s(), seconds(end_ticks - now_ticks));
                 // Finite but absurd inputs or parameters (a torque demand of
                 // 1e308 N.m) can overflow; refuse rather than report infinity.
                 if !is_finite(&inst.model.state) {
                     let name = non_finite_field(&inst.model.state);
                     inst.model.state = before;
+                    inst.model.set_time_tolerance(inst.clock.tolerance_s());
                     return Err(format!(
                         "the step to {} s would make {name} non-finite: the inputs or parameters are far outside any physical range; no value was changed",
                         call_log::real(seconds(end_ticks))
@@ -137,11 +140,10 @@ impl Instance {
                 inst.clock.now_ticks = end_ticks;
                 inst.outputs.invalidate();
                 // Each notice is raised once per run (the model keeps the record).
-                let run_start_s = inst.clock.start_s();
                 for notice in notices.iter() {
-                    let model = &inst.model;
+                    let (model, clock) = (&inst.model, &inst.clock);
                     inst.log.message_with(Status::Warning, Category::Warning, || {
-                        model.notice_message(notice, run_start_s)
+                        model.notice_message(notice, clock.start_s())
                     });
                 }
                 Ok(if notices.is_empty() { Status::Ok } else { Status::Warning })

@@ -64,7 +64,7 @@ impl Instance {
         }
         self.model.inputs = s.inputs;
         self.model.state = s.model_state;
-        self.clock = s.clock;
+        self.set_clock(s.clock);
         self.lifecycle = s.lifecycle;
         self.outputs.invalidate();
     }

@@ -230,6 +230,13 @@ impl Instance {
         &self.model
     }
 
+    /// Sets the clock, and the model's time tolerance to the clock's: the
+    /// model always judges times with the tolerance at the current time.
+    fn set_clock(&mut self, clock: Clock) {
+        self.clock = clock;
+        self.model.set_time_tolerance(clock.tolerance_s());
+    }
+
     /// Runs the body of FMI function `function`: logs the call (category
     /// `logCalls`), checks the call sequence, logs a failure's reason and
     /// escalates the lifecycle state.
@@ -393,11 +400,11 @@ impl Instance {
                         Some(stop_ticks)
                     }
                 };
-                inst.clock = Clock {
+                inst.set_clock(Clock {
                     now_ticks: start_ticks,
                     start_ticks,
                     stop_ticks,
-                };
+                });
                 inst.outputs.invalidate();
                 Ok(Status::Ok)
             },
@@ -437,7 +444,7 @@ impl Instance {
     pub fn reset(&mut self) -> Status {
         self.call(Function::Reset, String::new, |inst| {
             inst.model = Model::new(Params::default());
-            inst.clock = Clock::default();
+            inst.set_clock(Clock::default());
             inst.outputs.invalidate();
             inst.lifecycle = Lifecycle::Instantiated;
             Ok(Status::Ok)

@@ -105,11 +105,9 @@ fn read_each<T>(
 
 impl Instance {
     /// The instance with its outputs brought up to date, for reading (at
-    /// the model's time, since the start of the run, with the tolerance of
-    /// the clock).
+    /// the model's time, since the start of the run).
     #[inline(always)]
     fn fresh(&mut self) -> &Instance {
-        self.model.set_time_tolerance(self.clock.tolerance_s());
         let clock = &self.clock;
         self.outputs.refresh(&self.model, || clock.run_time_s());
         self
