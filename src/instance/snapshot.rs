@@ -596,6 +596,17 @@ fn validate(s: &Snapshot) -> Result<(), String> {
             "serialized FMU state has a time beyond +-{MAX_TIME_S} s"
         ));
     }
+    let clock = &s.clock;
+    let out_of_order = clock.now_ticks < clock.start_ticks
+        || clock
+            .stop_ticks
+            .is_some_and(|stop| stop < clock.start_ticks || clock.now_ticks > stop);
+    if out_of_order {
+        return Err(
+            "serialized FMU state has its current time before its start time or past its stop time"
+                .to_owned(),
+        );
+    }
     for (input, value) in [
         ("vehicle.speed", s.inputs.speed_mps),
         ("vehicle.torqueDemand", s.inputs.torque_demand_nm),
@@ -867,6 +878,25 @@ mod tests {
         let mut payload_len = blob.clone();
         payload_len[payload_len_at] ^= 0x01;
         assert!(decode(&payload_len, GUID).unwrap_err().contains("payload"));
+    }
+
+    #[test]
+    fn times_out_of_order_are_rejected() {
+        for (now_ticks, start_ticks, stop_ticks) in [
+            (-6, -5, None),
+            (5, 0, Some(4)),
+            (0, 5, Some(4)),
+            (0, 0, Some(-1)),
+        ] {
+            let mut s = sample();
+            s.clock = Clock {
+                now_ticks,
+                start_ticks,
+                stop_ticks,
+            };
+            let err = decode(&encode(&s, GUID), GUID).unwrap_err();
+            assert!(err.contains("before its start time"), "{err}");
+        }
     }
 
     #[test]
