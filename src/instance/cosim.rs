@@ -494,16 +494,11 @@ mod time_tests {
     #[test]
     fn an_accumulating_master_runs_to_the_stop_time_in_every_mode() {
         for (mode, cycle) in MODES {
-            let stages = stage_inputs(cycle, mode);
             for (h, steps) in [(0.1, 3000), (0.01, 100_000)] {
-                // The 10^5 steps of 0.01 s go past the end of JP 10-15 (660 s).
-                let cycle = if steps * 10 > 100 * stages.len() as u32 {
-                    Cycle::Udds
-                } else {
-                    cycle
-                };
-                let stages = stage_inputs(cycle, mode);
                 let stop_s = f64::from(steps) * h;
+                // The 10^5 steps of 0.01 s go past the end of JP 10-15 (660 s).
+                let cycle = if stop_s > 660.0 { Cycle::Udds } else { cycle };
+                let stages = stage_inputs(cycle, mode);
                 let (mut inst, lines) = started(mode, cycle, 0.0, stop_s);
                 let statuses = run(&mut inst, &stages, 0.0, h, steps);
                 assert_eq!(

@@ -96,7 +96,7 @@ impl Model {
     /// Sets the tolerance of the clock the model's times come from: times
     /// closer than `tolerance_s` are one time, so a `dpSchedule` stage
     /// boundary within it of a step's start or end is taken as that start
-    /// or end (docs/model.md, "Controller modes"). 0, the default, for
+    /// or end (docs/guarantees.md, "Time"). 0, the default, for
     /// exact times; the schedule allows at least for the rounding of
     /// multiples of a step.
     pub fn set_time_tolerance(&mut self, tolerance_s: f64) {
