@@ -312,7 +312,7 @@ fn dp_schedule_notices_departures_once() {
     let params = schedule_params(Cycle::Jp1015);
     let (model, raised) = run_schedule(params, Cycle::Jp1015, 1.0, 2.0);
     assert_eq!(raised, Notices::DEPARTED_FROM_CYCLE);
-    let message = names::notice(&model.notice(Notices::DEPARTED_FROM_CYCLE));
+    let message = names::notice(&model.notice(Notices::DEPARTED_FROM_CYCLE), 0.0);
     assert!(
         message.contains("jp1015") && message.contains("departs"),
         "{message}"
@@ -324,7 +324,7 @@ fn dp_schedule_notices_departures_once() {
     };
     let (model, raised) = run_schedule(changed, Cycle::Jp1015, 1.0, 0.0);
     assert_eq!(raised, Notices::PARAMETERS_DIFFER);
-    let message = names::notice(&model.notice(Notices::PARAMETERS_DIFFER));
+    let message = names::notice(&model.notice(Notices::PARAMETERS_DIFFER), 0.0);
     assert!(
         message.contains("pump.efficiency") && message.contains("0.95"),
         "{message}"

@@ -12,11 +12,14 @@
 //! lines: the calls are short and read best beside the plumbing. The other
 //! FMI functions are in the submodules, by group.
 
+mod call_log;
 pub mod clock;
 mod cosim;
 mod fmu_state;
 pub mod lifecycle;
 pub mod logging;
+#[cfg(test)]
+mod master;
 mod outputs;
 pub mod resource;
 pub mod snapshot;
@@ -67,11 +70,19 @@ pub struct BadArgument {
 }
 
 impl BadArgument {
+    const NULL: &'static str = "is NULL";
+
     pub fn null(argument: &'static str) -> BadArgument {
         BadArgument {
             argument,
-            problem: "is NULL",
+            problem: Self::NULL,
         }
+    }
+
+    /// Whether the argument is a NULL pointer (and not, say, an impossible
+    /// length).
+    pub fn is_null(&self) -> bool {
+        self.problem == Self::NULL
     }
 }
 
@@ -225,6 +236,13 @@ impl Instance {
         &self.model
     }
 
+    /// Sets the clock, and the model's time tolerance to the clock's: the
+    /// model always judges times with the tolerance at the current time.
+    fn set_clock(&mut self, clock: Clock) {
+        self.clock = clock;
+        self.model.set_time_tolerance(clock.tolerance_s());
+    }
+
     /// Runs the body of FMI function `function`: logs the call (category
     /// `logCalls`), checks the call sequence, logs a failure's reason and
     /// escalates the lifecycle state.
@@ -325,8 +343,7 @@ impl Instance {
 
     /// `fmi2FreeInstance`.
     pub fn free_instance(self) {
-        self.log
-            .message(Status::Ok, Category::Calls, Function::FreeInstance.name());
+        self.log_call(Function::FreeInstance, String::new());
     }
 
     /// `fmi2SetDebugLogging`; an empty list of categories selects all of them.
@@ -338,15 +355,11 @@ impl Instance {
         self.call(
             Function::SetDebugLogging,
             || {
-                let categories = match categories {
-                    Ok(names) => names
-                        .iter()
-                        .map(|name| quoted_or_null(name.as_deref()))
-                        .collect::<Vec<_>>()
-                        .join(", "),
-                    Err(_) => "NULL".to_owned(),
-                };
-                format!("loggingOn = {logging_on}, categories = [{categories}]")
+                format!(
+                    "loggingOn = {}, categories = {}",
+                    call_log::boolean(logging_on),
+                    call_log::array(categories, |name| quoted_or_null(name.as_deref()))
+                )
             },
             |inst| {
                 let mut names = Vec::new();
@@ -367,9 +380,15 @@ impl Instance {
     pub fn setup_experiment(&mut self, start_time_s: f64, stop_time_s: Option<f64>) -> Status {
         self.call(
             Function::SetupExperiment,
-            || match stop_time_s {
-                Some(stop) => format!("startTime = {start_time_s}, stopTime = {stop}"),
-                None => format!("startTime = {start_time_s}, stopTime undefined"),
+            || {
+                let start = call_log::real(start_time_s);
+                match stop_time_s {
+                    Some(stop) => format!(
+                        "startTime = {start}, stopTimeDefined = fmi2True, stopTime = {}",
+                        call_log::real(stop)
+                    ),
+                    None => format!("startTime = {start}, stopTimeDefined = fmi2False"),
+                }
             },
             |inst| {
                 let start_ticks = clock::ticks_from_seconds(start_time_s)
@@ -387,11 +406,11 @@ impl Instance {
                         Some(stop_ticks)
                     }
                 };
-                inst.clock = Clock {
+                inst.set_clock(Clock {
                     now_ticks: start_ticks,
                     start_ticks,
                     stop_ticks,
-                };
+                });
                 inst.outputs.invalidate();
                 Ok(Status::Ok)
             },
@@ -431,7 +450,7 @@ impl Instance {
     pub fn reset(&mut self) -> Status {
         self.call(Function::Reset, String::new, |inst| {
             inst.model = Model::new(Params::default());
-            inst.clock = Clock::default();
+            inst.set_clock(Clock::default());
             inst.outputs.invalidate();
             inst.lifecycle = Lifecycle::Instantiated;
             Ok(Status::Ok)
@@ -584,31 +603,6 @@ mod tests {
             .any(|m| m.contains("unknown log category \"logEverything\"")));
         let (mut inst, _) = instance();
         assert_eq!(inst.set_debug_logging(true, Ok(&[None])), Status::Error);
-    }
-
-    #[test]
-    fn call_log_shows_arguments_as_c_values() {
-        let (mut inst, lines) = instance();
-        let calls = [Some("logCalls".to_owned()), None];
-        assert_eq!(inst.set_debug_logging(true, Ok(&calls[..1])), Status::Ok);
-        assert_eq!(inst.setup_experiment(0.5, None), Status::Ok);
-        assert_eq!(inst.set_debug_logging(true, Ok(&calls)), Status::Error);
-        let messages = lines.messages();
-        assert_eq!(
-            messages[0],
-            "fmi2SetupExperiment(startTime = 0.5, stopTime undefined)"
-        );
-        assert_eq!(
-            messages[1],
-            "fmi2SetDebugLogging(loggingOn = true, categories = [\"logCalls\", NULL])"
-        );
-        let (mut inst, lines) = instance();
-        assert_eq!(inst.set_debug_logging(true, Ok(&calls[..1])), Status::Ok);
-        assert_eq!(inst.setup_experiment(0.0, Some(10.0)), Status::Ok);
-        assert_eq!(
-            lines.messages()[0],
-            "fmi2SetupExperiment(startTime = 0, stopTime = 10)"
-        );
     }
 
     #[test]

@@ -148,11 +148,12 @@ impl OutputCache {
 }
 
 impl Instance {
-    /// The instance with its outputs brought up to date, for reading.
+    /// The instance with its outputs brought up to date, for reading (at
+    /// the model's time, since the start of the run).
     #[inline(always)]
     pub(super) fn fresh(&mut self) -> &Instance {
         let clock = &self.clock;
-        self.outputs.refresh(&self.model, || clock.now_s());
+        self.outputs.refresh(&self.model, || clock.run_time_s());
         self
     }
 

@@ -1,18 +1,20 @@
 //! The FMU state (`fmi2FMUstate`) as plain data, and its serialized form.
 //!
 //! A snapshot holds everything that makes one instance's simulation differ
-//! from another's: parameters, inputs, the model state, the clock and the
-//! lifecycle state. Never names, callbacks or pointers; the instance's
-//! logger and identity stay with the instance it is restored into.
+//! from another's, that is everything that decides its later outputs and
+//! log messages: parameters, inputs, the model state with the controller's
+//! memory, the clock and the lifecycle state. Never names, callbacks or
+//! pointers; the instance's logger and identity stay with the instance it
+//! is restored into.
 //!
-//! # Serialized form (format version 1)
+//! # Serialized form (format version 2)
 //!
 //! All integers and reals little-endian; reals are IEEE 754 binary64.
 //!
 //! | bytes | field |
 //! |---|---|
 //! | 8 | magic `PHHSSTAT` |
-//! | 2 | format version (u16) = 1 |
+//! | 2 | format version (u16) = 2 |
 //! | 2 | GUID length in bytes (u16) |
 //! | n | GUID (ASCII, as in `modelDescription.xml`) |
 //! | 4 | payload length in bytes (u32) |
@@ -29,15 +31,20 @@
 //! | 8 | each (the 4 Real inputs) |
 //! | | the model state: every state output of the table in value reference order |
 //! | 8 | each (gas volume, stored energy and the 8 cumulative energies) |
+//! | 31 | the controller's memory ([`ControlMemory`], not an FMI variable): its own layout, in [`memory`] |
 //! | 8 | checksum: the first 8 bytes of the SHA-256 of all bytes before it |
 //!
-//! The payload is 298 bytes with the table of this build. The variable table
+//! The payload is 329 bytes with the table of this build. The variable table
 //! fixes the layout of the three table sections, so a new variable needs no
 //! change here: an Integer parameter would take 4 bytes like an
 //! Enumeration, a String parameter a u32 length and its UTF-8 bytes (the
-//! payload length states the total). State that is not an FMI variable, such
-//! as the controller's memory, follows as sections of its own, each with a
-//! new format version.
+//! payload length states the total). State that is not an FMI variable
+//! follows as sections of its own, each with a new format version: version
+//! 2 added the controller's memory (version 1 ended with the model state).
+//!
+//! A blob of another version is refused with the reason: a version-1 blob
+//! lacks the controller's memory, and a `dpSchedule` run restored from it
+//! would not continue as the saved one.
 //!
 //! The GUID ties a blob to the interface and tables it was written with: a
 //! blob from another build (another table, so another layout) is refused
@@ -52,8 +59,12 @@ use crate::variables::{names, state_values, Access, VARIABLES};
 use super::clock::{Clock, MAX_TIME_S, TICKS_PER_SECOND};
 use super::lifecycle::{Function, Lifecycle};
 
+mod memory;
+
+pub use memory::CONTROL_MEMORY_LEN;
+
 pub const MAGIC: &[u8; 8] = b"PHHSSTAT";
-pub const FORMAT_VERSION: u16 = 1;
+pub const FORMAT_VERSION: u16 = 2;
 
 /// Size of the checksum that ends a serialized state.
 pub const CHECKSUM_LEN: usize = 8;
@@ -88,6 +99,7 @@ pub fn encode(snapshot: &Snapshot, guid: &str) -> Vec<u8> {
     write_parameters(&mut payload, &snapshot.params);
     write_inputs(&mut payload, &snapshot.inputs);
     write_model_state(&mut payload, &snapshot.model_state);
+    memory::write(&mut payload, &snapshot.model_state.control);
     let mut out = Vec::with_capacity(payload_offset(guid.len()) + payload.len() + CHECKSUM_LEN);
     out.extend_from_slice(MAGIC);
     out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
@@ -135,7 +147,7 @@ fn write_inputs(out: &mut Vec<u8>, inputs: &Inputs) {
 }
 
 /// The section of the model state: the state outputs of the variable table.
-/// (The controller's memory is not among them.)
+/// (The controller's memory is not among them: it is the next section.)
 fn write_model_state(out: &mut Vec<u8>, state: &State) {
     for value in state_values(state) {
         out.extend_from_slice(&value.to_le_bytes());
@@ -210,6 +222,14 @@ pub fn decode(bytes: &[u8], guid: &str) -> Result<Snapshot, String> {
         return Err("serialized FMU state does not start with the PHHS magic bytes".to_owned());
     }
     let version = r.u16("the format version")?;
+    if version == 1 {
+        return Err(format!(
+            "serialized FMU state has format version 1, written by an earlier build that did not save the \
+             controller's memory (the latched dpSchedule decision, the notices raised), so it cannot \
+             continue as the saved run; this FMU reads version {FORMAT_VERSION}: save the state again \
+             with this build"
+        ));
+    }
     if version != FORMAT_VERSION {
         return Err(format!(
             "serialized FMU state has format version {version}; this FMU reads version {FORMAT_VERSION}"
@@ -260,7 +280,8 @@ fn decode_payload(r: &mut Reader) -> Result<Snapshot, String> {
     let (lifecycle, clock) = read_instance(r)?;
     let params = read_parameters(r)?;
     let inputs = read_inputs(r)?;
-    let model_state = read_model_state(r)?;
+    let mut model_state = read_model_state(r)?;
+    model_state.control = memory::read(r)?;
     Ok(Snapshot {
         lifecycle,
         clock,
@@ -371,6 +392,17 @@ fn validate(s: &Snapshot) -> Result<(), String> {
             "serialized FMU state has a time beyond +-{MAX_TIME_S} s"
         ));
     }
+    let clock = &s.clock;
+    let out_of_order = clock.now_ticks < clock.start_ticks
+        || clock
+            .stop_ticks
+            .is_some_and(|stop| stop < clock.start_ticks || clock.now_ticks > stop);
+    if out_of_order {
+        return Err(
+            "serialized FMU state has its current time before its start time or past its stop time"
+                .to_owned(),
+        );
+    }
     s.inputs
         .check_all()
         .map_err(|e| format!("serialized FMU state: {}", names::input_error(&e)))?;
@@ -396,198 +428,8 @@ fn validate(s: &Snapshot) -> Result<(), String> {
             )
         })?;
     }
-    Ok(())
+    memory::validate(&s.model_state.control, &s.params)
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::model::{ControlMode, Cycle};
-
-    const GUID: &str = "{01234567-89ab-cdef-0123-456789abcdef}";
-
-    fn sample() -> Snapshot {
-        let params = Params {
-            control_mode: ControlMode::External,
-            control_cycle: Cycle::Jp1015,
-            vehicle_mass_kg: 4000.5,
-            initial_pressure_pa: 12.25e6,
-            ..Params::default()
-        };
-        Snapshot {
-            lifecycle: Lifecycle::StepComplete,
-            clock: Clock {
-                now_ticks: 12_345_678_901,
-                start_ticks: -5,
-                stop_ticks: Some(99_000_000_000),
-            },
-            params,
-            inputs: Inputs {
-                speed_mps: 10.5,
-                torque_demand_nm: -2000.25,
-                displacement_command_m3_per_rev: 3e-5,
-                ratio_command: 5.0,
-            },
-            model_state: State {
-                gas_volume_m3: 0.0187,
-                stored_energy_j: 20e3,
-                energy: Energies {
-                    braking_j: 1.0,
-                    recovered_j: 0.5,
-                    reused_j: 0.25,
-                    friction_j: 0.125,
-                    traction_j: 2.0,
-                    motor_j: 1.5,
-                    losses_j: 0.0625,
-                    discharged_j: 0.3,
-                },
-                control: ControlMemory::default(),
-            },
-        }
-    }
-
-    #[test]
-    fn payload_length_matches_the_documented_table() {
-        assert_eq!(payload_offset(GUID.len()), 8 + 2 + 2 + 38 + 4);
-        assert_eq!(encode(&sample(), GUID).len(), 8 + 2 + 2 + 38 + 4 + 298 + 8);
-    }
-
-    #[test]
-    fn round_trip() {
-        let s = sample();
-        let blob = encode(&s, GUID);
-        assert_eq!(decode(&blob, GUID), Ok(s));
-        let mut no_stop = s;
-        no_stop.clock.stop_ticks = None;
-        assert_eq!(decode(&encode(&no_stop, GUID), GUID), Ok(no_stop));
-    }
-
-    /// Every parameter, input and state output of the variable table
-    /// travels in a blob: the layout is the table's.
-    #[test]
-    fn every_variable_of_the_table_round_trips() {
-        let mut s = sample();
-        // Parameters are checked only once initialization has ended.
-        s.lifecycle = Lifecycle::Instantiated;
-        for (vr, v) in VARIABLES.iter().enumerate() {
-            let value = vr as f64 + 0.25;
-            match v.access {
-                Access::RealParameter(_, _, set) => set(&mut s.params, value),
-                Access::RealInput(_, _, set) => set(&mut s.inputs, value),
-                Access::StateOutput(_, set) => set(&mut s.model_state, value),
-                Access::EnumParameter(_, t, _, set) => {
-                    assert!(set(&mut s.params, t.items[t.items.len() - 1].1));
-                }
-                _ => {}
-            }
-        }
-        assert_eq!(decode(&encode(&s, GUID), GUID), Ok(s));
-    }
-
-    #[test]
-    fn every_truncation_is_rejected() {
-        let blob = encode(&sample(), GUID);
-        for len in 0..blob.len() {
-            assert!(decode(&blob[..len], GUID).is_err(), "length {len}");
-        }
-        let mut longer = blob.clone();
-        longer.push(0);
-        assert!(decode(&longer, GUID).is_err());
-    }
-
-    #[test]
-    fn corrupt_framing_is_rejected() {
-        let blob = encode(&sample(), GUID);
-        let mut magic = blob.clone();
-        magic[0] ^= 0xff;
-        assert!(decode(&magic, GUID).unwrap_err().contains("magic"));
-        let mut version = blob.clone();
-        version[8] = 2;
-        assert!(decode(&version, GUID).unwrap_err().contains("version"));
-        let mut guid = blob.clone();
-        guid[13] ^= 0x01;
-        assert!(decode(&guid, GUID).unwrap_err().contains("GUID"));
-        let other = "{11111111-89ab-cdef-0123-456789abcdef}";
-        assert!(decode(&blob, other).unwrap_err().contains("GUID"));
-        let mut guid_len = blob.clone();
-        guid_len[10] = 200;
-        assert!(decode(&guid_len, GUID).is_err());
-        let payload_len_at = 12 + GUID.len();
-        let mut payload_len = blob.clone();
-        payload_len[payload_len_at] ^= 0x01;
-        assert!(decode(&payload_len, GUID).unwrap_err().contains("payload"));
-    }
-
-    #[test]
-    fn the_most_negative_time_is_rejected() {
-        let mut s = sample();
-        s.clock.start_ticks = i64::MIN;
-        let err = decode(&encode(&s, GUID), GUID).unwrap_err();
-        assert!(err.contains("time beyond"), "{err}");
-    }
-
-    #[test]
-    fn every_bit_flip_is_rejected() {
-        let blob = encode(&sample(), GUID);
-        for i in 0..blob.len() {
-            for bit in 0..8 {
-                let mut flipped = blob.clone();
-                flipped[i] ^= 1 << bit;
-                assert!(decode(&flipped, GUID).is_err(), "byte {i} bit {bit}");
-            }
-        }
-    }
-
-    #[test]
-    fn invalid_values_are_rejected() {
-        let blob = encode(&sample(), GUID);
-        let p = payload_offset(GUID.len());
-        let mut lifecycle = blob.clone();
-        lifecycle[p] = 42;
-        assert!(decode(&lifecycle, GUID).unwrap_err().contains("lifecycle"));
-        let mut fatal = blob.clone();
-        fatal[p] = Lifecycle::Fatal as u8;
-        assert!(decode(&fatal, GUID).unwrap_err().contains("fatal"));
-        let mut stop_flag = blob.clone();
-        stop_flag[p + 17] = 7;
-        assert!(decode(&stop_flag, GUID).unwrap_err().contains("stop"));
-        let mut mode = blob.clone();
-        mode[p + 26] = 9;
-        assert!(decode(&mode, GUID).unwrap_err().contains("control.mode"));
-        let mut cycle = blob.clone();
-        cycle[p + 30] = 0;
-        assert!(decode(&cycle, GUID).unwrap_err().contains("control.cycle"));
-        let first_real = p + 34;
-        let mut nan = blob.clone();
-        nan[first_real..first_real + 8].copy_from_slice(&f64::NAN.to_le_bytes());
-        assert!(decode(&nan, GUID).unwrap_err().contains("non-finite"));
-    }
-
-    #[test]
-    fn inconsistent_parameters_are_rejected_after_initialization_only() {
-        let mut s = sample();
-        s.params.min_pressure_pa = 1e6;
-        let err = decode(&encode(&s, GUID), GUID).unwrap_err();
-        assert!(err.contains("accumulator.minPressure"), "{err}");
-        s.lifecycle = Lifecycle::Instantiated;
-        assert_eq!(decode(&encode(&s, GUID), GUID), Ok(s));
-        // The error state after a refused initialization holds such
-        // parameters too, and its saved state must read back.
-        s.lifecycle = Lifecycle::Error;
-        assert_eq!(decode(&encode(&s, GUID), GUID), Ok(s));
-    }
-
-    #[test]
-    fn negative_speed_and_empty_gas_are_rejected() {
-        let mut s = sample();
-        s.inputs.speed_mps = -1.0;
-        assert!(decode(&encode(&s, GUID), GUID)
-            .unwrap_err()
-            .contains("vehicle.speed"));
-        let mut s = sample();
-        s.model_state.gas_volume_m3 = 0.0;
-        assert!(decode(&encode(&s, GUID), GUID)
-            .unwrap_err()
-            .contains("gas volume"));
-    }
-}
+mod tests;

@@ -16,6 +16,15 @@ pub fn baked_schedule(cycle: Cycle) -> Result<Schedule, String> {
     decode_schedule(cycle, baked_schedule_bytes(cycle))
 }
 
+/// The number of stages and of options of the baked schedule of `cycle`,
+/// from its header alone (microseconds, where decoding it takes
+/// milliseconds).
+pub fn baked_schedule_shape(cycle: Cycle) -> Result<(usize, usize), String> {
+    ScheduleTable::decode_outline(baked_schedule_bytes(cycle))
+        .map(|(header, stages)| (stages, header.options.len()))
+        .map_err(|e| format!("the baked {} schedule is unusable: {e}", cycle.name()))
+}
+
 /// The baked policy, decoded from the embedded bytes (a fresh copy on every
 /// call, owned by the caller).
 pub fn baked_policy() -> Result<Policy, String> {
@@ -336,6 +345,17 @@ mod tests {
             message.starts_with("control.mode = dpPolicy: the baked policy is unusable: "),
             "{message}"
         );
+    }
+
+    #[test]
+    fn the_shape_of_a_schedule_is_that_of_the_decoded_one() {
+        for cycle in Cycle::ALL {
+            let schedule = baked_schedule(cycle).unwrap();
+            assert_eq!(
+                baked_schedule_shape(cycle),
+                Ok((schedule.stage_count(), schedule.options().len()))
+            );
+        }
     }
 
     #[test]

@@ -15,18 +15,22 @@ pub mod schedule;
 mod decoded;
 
 pub use super::memory::{ControlMemory, Notices};
-pub use decoded::{baked_policy, baked_schedule, check_available, ModelTables, TablesError};
+pub use decoded::{
+    baked_policy, baked_schedule, baked_schedule_shape, check_available, ModelTables, TablesError,
+};
 
 use super::drivetrain::{Decision, Drivetrain, State};
 use super::params::{ControlMode, Cycle, Inputs, ParamField, Params};
 
 /// The decision for a step starting at `time_s` from `state` (without
 /// latching anything: see [`advance`]). `tables` are the model's, for the
-/// DP modes.
+/// DP modes; `tolerance_s` is that of the clock `time_s` comes from (see
+/// [`super::Model::set_time_tolerance`]).
 pub fn decide(
     drivetrain: &Drivetrain,
     tables: &ModelTables,
     time_s: f64,
+    tolerance_s: f64,
     state: &State,
     inputs: &Inputs,
 ) -> Decision {
@@ -42,13 +46,16 @@ pub fn decide(
             displacement_m3_per_rev: inputs.displacement_command_m3_per_rev,
             ratio: inputs.ratio_command,
         },
-        ControlMode::DpSchedule => schedule_decision(tables, drivetrain, time_s, state, inputs),
+        ControlMode::DpSchedule => {
+            schedule_decision(tables, drivetrain, time_s, tolerance_s, state, inputs)
+        }
         ControlMode::DpPolicy => policy_decision(tables, drivetrain, state, inputs),
     }
 }
 
 /// Advances `state` from `time_s` by `duration_s` under the controller;
 /// returns the notices raised for the first time in this step.
+/// `tolerance_s` as for [`decide`].
 pub fn advance(
     drivetrain: &Drivetrain,
     tables: &ModelTables,
@@ -56,15 +63,22 @@ pub fn advance(
     inputs: &Inputs,
     time_s: f64,
     duration_s: f64,
+    tolerance_s: f64,
 ) -> Notices {
     let params = &drivetrain.params;
     match params.control_mode {
-        ControlMode::DpSchedule => {
-            schedule_step(tables, drivetrain, state, inputs, time_s, duration_s)
-        }
+        ControlMode::DpSchedule => schedule_step(
+            tables,
+            drivetrain,
+            state,
+            inputs,
+            time_s,
+            duration_s,
+            tolerance_s,
+        ),
         ControlMode::DpPolicy => policy_step(tables, drivetrain, state, inputs, duration_s),
         ControlMode::Fixed | ControlMode::External => {
-            let decision = decide(drivetrain, tables, time_s, state, inputs);
+            let decision = decide(drivetrain, tables, time_s, tolerance_s, state, inputs);
             drivetrain.advance(state, inputs, &decision, duration_s);
             Notices::NONE
         }
@@ -75,11 +89,12 @@ pub fn schedule_decision(
     tables: &ModelTables,
     drivetrain: &Drivetrain,
     time_s: f64,
+    tolerance_s: f64,
     state: &State,
     inputs: &Inputs,
 ) -> Decision {
     match tables.schedule() {
-        Some(s) => schedule::decision_at(s, drivetrain, state, inputs, time_s),
+        Some(s) => schedule::decision_at(s, drivetrain, state, inputs, time_s, tolerance_s),
         None => Decision::CLUTCH_OPEN,
     }
 }
@@ -91,9 +106,18 @@ pub fn schedule_step(
     inputs: &Inputs,
     time_s: f64,
     duration_s: f64,
+    tolerance_s: f64,
 ) -> Notices {
     match tables.schedule() {
-        Some(s) => schedule::step(s, drivetrain, state, inputs, time_s, duration_s),
+        Some(s) => schedule::step(
+            s,
+            drivetrain,
+            state,
+            inputs,
+            time_s,
+            duration_s,
+            tolerance_s,
+        ),
         None => {
             drivetrain.advance(state, inputs, &Decision::CLUTCH_OPEN, duration_s);
             Notices::NONE
