@@ -26,6 +26,8 @@
 //! FMU, and a master whose communication points are multiples of its step
 //! lands on exact ticks.
 
+use crate::model::TimeTolerance;
+
 use super::call_log::real;
 
 /// Ticks per second: the time resolution is 1 ns.
@@ -114,10 +116,16 @@ impl Clock {
         }
     }
 
-    /// The off-time tolerance at the current time: how far another time
-    /// may be from it and still be it.
-    pub fn tolerance_s(&self) -> f64 {
-        off_time_tolerance_s(self.now_s())
+    /// The off-time tolerance as the model evaluates it on its own time
+    /// axis, the time since the start of the run: the same rule, about the
+    /// start time. It changes only with the start time, so it is set with
+    /// the clock, not at every step.
+    pub fn model_tolerance(&self) -> TimeTolerance {
+        TimeTolerance {
+            origin_s: self.start_s(),
+            relative: OFF_TIME_RELATIVE,
+            floor_s: OFF_TIME_FLOOR_S,
+        }
     }
 
     /// The end tick of a communication step of `step_s` from
@@ -127,26 +135,39 @@ impl Clock {
     /// multiples of its step lands on exact ticks; the current tick for a
     /// step below the resolution.
     pub fn step_end(&self, current_point_s: f64, step_s: f64) -> Result<i64, String> {
+        match self.usual_step_end(current_point_s, step_s) {
+            Some(end_ticks) => Ok(end_ticks),
+            None => self.step_end_checked(current_point_s, step_s),
+        }
+    }
+
+    /// The end tick of the usual step, which passes every check at once and
+    /// ends after the current tick and not after the stop time; `None` for
+    /// any other, left to [`Clock::step_end_checked`]: the checks one by
+    /// one with the reason of a failure, and the steps that end on the
+    /// current tick or at the stop time. NaN fails every comparison, and an
+    /// infinite step gives an infinite end.
+    #[inline(always)]
+    pub fn usual_step_end(&self, current_point_s: f64, step_s: f64) -> Option<i64> {
         let now_s = self.now_s();
         let end_s = current_point_s + step_s;
-        // The usual step passes every check at once; the checks one by one,
-        // with the reason of a failure, and the steps that end on the
-        // current tick or at the stop time are in `step_end_checked`. NaN
-        // fails every comparison, and an infinite step gives an infinite end.
         let plausible = step_s > 0.0
             && (current_point_s - now_s).abs() <= off_time_tolerance_s(now_s)
             && end_s.abs() <= MAX_TIME_S;
         if plausible {
             let end_ticks = round_to_integer(end_s * TICKS_PER_SECOND);
             if end_ticks > self.now_ticks && self.stop_ticks.is_none_or(|stop| end_ticks <= stop) {
-                return Ok(end_ticks);
+                return Some(end_ticks);
             }
         }
-        self.step_end_checked(current_point_s, step_s)
+        None
     }
 
+    /// [`Clock::step_end`] for the steps [`Clock::usual_step_end`] leaves:
+    /// the end tick, which may be the current tick, or why the step is
+    /// refused.
     #[cold]
-    fn step_end_checked(&self, current_point_s: f64, step_s: f64) -> Result<i64, String> {
+    pub fn step_end_checked(&self, current_point_s: f64, step_s: f64) -> Result<i64, String> {
         if !(step_s.is_finite() && step_s > 0.0) {
             return Err(format!(
                 "communicationStepSize must be finite and > 0, got {} s",
@@ -384,6 +405,33 @@ mod tests {
         };
         let err = unbounded.step_end(1.0, 1e10).unwrap_err();
         assert!(err.contains("beyond"), "{err}");
+    }
+
+    #[test]
+    fn the_models_tolerance_is_the_clocks_about_the_start() {
+        for start_s in [0.0, 0.25, 100.0, 3600.5, -7.3, -5000.0, 1.7e9] {
+            let start_ticks = ticks_from_seconds(start_s).unwrap();
+            let clock = Clock {
+                now_ticks: start_ticks,
+                start_ticks,
+                stop_ticks: None,
+            };
+            let tolerance = clock.model_tolerance();
+            assert_eq!(
+                tolerance.at(0.0),
+                off_time_tolerance_s(start_s),
+                "{start_s}"
+            );
+            for run_s in [1e-9, 0.5, 300.0, 6600.0, 1e6] {
+                let expected = off_time_tolerance_s(start_s + run_s);
+                let got = tolerance.at(run_s);
+                assert!(
+                    (got - expected).abs() <= 1e-15 * expected,
+                    "{start_s} {run_s}"
+                );
+            }
+        }
+        assert_eq!(crate::model::TimeTolerance::EXACT.at(1e6), 0.0);
     }
 
     #[test]

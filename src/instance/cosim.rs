@@ -8,7 +8,7 @@ use crate::model::State;
 use crate::variables::{self, names, Access, VARIABLES};
 
 use super::call_log;
-use super::clock::{self, seconds};
+use super::clock::seconds;
 use super::{Arg, Category, Function, Instance, Lifecycle, Status, EMPTY_C_STRING};
 
 /// The `fmi2StatusKind` argument of the `fmi2Get*Status` functions.
@@ -95,36 +95,40 @@ impl Instance {
                 )
             },
             |inst| {
-                let end_ticks = inst.clock.step_end(current_point_s, step_s)?;
+                // The usual step ends after the current tick; only the
+                // checked path can end on it (a residual step), which
+                // leaves the model as it is.
+                let clock = &inst.clock;
+                let end_ticks = match clock.usual_step_end(current_point_s, step_s) {
+                    Some(end_ticks) => end_ticks,
+                    None => match clock.step_end_checked(current_point_s, step_s)? {
+                        end_ticks if end_ticks == clock.now_ticks => return Ok(Status::Ok),
+                        end_ticks => end_ticks,
+                    },
+                };
                 #[cfg(any(test, feature = "panic-hook"))]
                 if inst.model.inputs.torque_demand_nm == PANIC_TRIGGER_TORQUE_NM {
                     panic!("panic-hook: vehicle.torqueDemand is the panic trigger value");
                 }
                 let now_ticks = inst.clock.now_ticks;
-                if end_ticks == now_ticks {
-                    return Ok(Status::Ok);
-                }
                 let before = inst.model.state;
-                // A stage boundary within the tolerance of the step's end is
-                // at that end (the master's rounding, not a stage). The
-                // tolerance at the master's end is that at the FMU's (they
-                // differ by less than the tolerance), and it stays the
-                // clock's after the step.
-                let model = &mut inst.model;
-                model.set_time_tolerance(clock::off_time_tolerance_s(current_point_s + step_s));
-                let notices = model.step(inst.clock.run_time_s(), seconds(end_ticks - now_ticks));
+                // The model judges a stage boundary near the step's end with
+                // the clock's tolerance there (set with the clock).
+                let notices = inst
+                    .model
+                    .step(inst.run_time_s, seconds(end_ticks - now_ticks));
                 // Finite but absurd inputs or parameters (a torque demand of
                 // 1e308 N.m) can overflow; refuse rather than report infinity.
                 if !is_finite(&inst.model.state) {
                     let name = non_finite_output(&inst.model.state);
                     inst.model.state = before;
-                    inst.model.set_time_tolerance(inst.clock.tolerance_s());
                     return Err(format!(
                         "the step to {} s would make {name} non-finite: the inputs or parameters are far outside any physical range; no value was changed",
                         call_log::real(seconds(end_ticks))
                     ));
                 }
                 inst.clock.now_ticks = end_ticks;
+                inst.run_time_s = inst.clock.run_time_s();
                 inst.outputs.invalidate();
                 // Each notice is raised once per run (the model keeps the record).
                 for notice in notices.iter() {

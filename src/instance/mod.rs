@@ -139,6 +139,10 @@ pub struct Instance {
     log: logging::Log,
     lifecycle: Lifecycle,
     clock: Clock,
+    /// The clock's time since the start of the run ([`Clock::run_time_s`]),
+    /// the model's time: kept with the clock, since every step and every
+    /// refresh of the outputs reads it.
+    run_time_s: f64,
     model: Model,
     /// The outputs at the current time, inputs and state, recomputed on the
     /// first read after any of them changes.
@@ -201,6 +205,7 @@ impl Instance {
             log,
             lifecycle: Lifecycle::Instantiated,
             clock: Clock::default(),
+            run_time_s: 0.0,
             model: Model::default(),
             outputs: outputs::OutputCache::new(),
             saved_states: Vec::new(),
@@ -237,10 +242,11 @@ impl Instance {
     }
 
     /// Sets the clock, and the model's time tolerance to the clock's: the
-    /// model always judges times with the tolerance at the current time.
+    /// model judges its times with the clock's tolerance at each of them.
     fn set_clock(&mut self, clock: Clock) {
         self.clock = clock;
-        self.model.set_time_tolerance(clock.tolerance_s());
+        self.run_time_s = clock.run_time_s();
+        self.model.set_time_tolerance(clock.model_tolerance());
     }
 
     /// Runs the body of FMI function `function`: logs the call (category

@@ -152,8 +152,9 @@ impl Instance {
     /// the model's time, since the start of the run).
     #[inline(always)]
     pub(super) fn fresh(&mut self) -> &Instance {
-        let clock = &self.clock;
-        self.outputs.refresh(&self.model, || clock.run_time_s());
+        debug_assert_eq!(self.run_time_s, self.clock.run_time_s());
+        let run_time_s = self.run_time_s;
+        self.outputs.refresh(&self.model, || run_time_s);
         self
     }
 

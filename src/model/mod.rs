@@ -12,7 +12,7 @@ pub mod tables;
 pub mod vehicle;
 
 pub use accumulator::Accumulator;
-pub use control::{ModelTables, Notice, TablesError};
+pub use control::{ModelTables, Notice, TablesError, TimeTolerance};
 pub use drivetrain::{Decision, Drivetrain, Energies, Mode, OperatingPoint, State};
 pub use memory::{ControlMemory, Notices};
 pub use params::{
@@ -34,7 +34,7 @@ pub struct Model {
     pub state: State,
     /// The tolerance of the clock the model's times come from (see
     /// [`Model::set_time_tolerance`]).
-    time_tolerance_s: f64,
+    time_tolerance: TimeTolerance,
 }
 
 impl Default for Model {
@@ -54,7 +54,7 @@ impl Model {
             tables: ModelTables::for_params(&params),
             inputs: Inputs::default(),
             state,
-            time_tolerance_s: 0.0,
+            time_tolerance: TimeTolerance::EXACT,
         }
     }
 
@@ -99,13 +99,14 @@ impl Model {
     }
 
     /// Sets the tolerance of the clock the model's times come from: times
-    /// closer than `tolerance_s` are one time, so a `dpSchedule` stage
-    /// boundary within it of a step's start or end is taken as that start
-    /// or end (docs/guarantees.md, "Time"). 0, the default, for
-    /// exact times; the schedule allows at least for the rounding of
-    /// multiples of a step.
-    pub fn set_time_tolerance(&mut self, tolerance_s: f64) {
-        self.time_tolerance_s = tolerance_s;
+    /// closer than it are one time, so a `dpSchedule` stage boundary within
+    /// it of a step's start or end is taken as that start or end
+    /// (docs/model.md, "Conventions"). [`TimeTolerance::EXACT`], the
+    /// default, for exact times; the schedule allows at least for the
+    /// rounding of multiples of a step. Set it whenever the clock's origin
+    /// changes; the model evaluates it at each time it compares.
+    pub fn set_time_tolerance(&mut self, tolerance: TimeTolerance) {
+        self.time_tolerance = tolerance;
     }
 
     /// The controller's decision at `time_s` for the current state and inputs.
@@ -114,7 +115,7 @@ impl Model {
             &self.drivetrain,
             &self.tables,
             time_s,
-            self.time_tolerance_s,
+            &self.time_tolerance,
             &self.state,
             &self.inputs,
         )
@@ -140,7 +141,7 @@ impl Model {
             &self.inputs,
             time_s,
             duration_s,
-            self.time_tolerance_s,
+            &self.time_tolerance,
         )
     }
 

@@ -22,15 +22,49 @@ pub use decoded::{
 use super::drivetrain::{Decision, Drivetrain, State};
 use super::params::{ControlMode, Cycle, Inputs, ParamField, Params};
 
+/// How far apart two times may be and still be one time, for the clock the
+/// model's times come from: `relative * max(|origin_s + t|, floor_s)` at the
+/// time `t` since the start of the run, where the run started at `origin_s`
+/// on the clock's own axis. Set once with the clock (see
+/// [`super::Model::set_time_tolerance`]) and evaluated only where a time is
+/// compared with a stage boundary, so that a step of the other modes does
+/// no work for it.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct TimeTolerance {
+    /// Where the run started on the clock's axis, s.
+    pub origin_s: f64,
+    /// The tolerance as a fraction of the clock's time...
+    pub relative: f64,
+    /// ...of at least this much time, s.
+    pub floor_s: f64,
+}
+
+impl TimeTolerance {
+    /// Exact times: no tolerance (the schedule still allows for the rounding
+    /// of multiples of a step, [`schedule::Schedule::boundary_tolerance_s`]).
+    pub const EXACT: TimeTolerance = TimeTolerance {
+        origin_s: 0.0,
+        relative: 0.0,
+        floor_s: 0.0,
+    };
+
+    /// The tolerance at `run_s` after the start of the run.
+    #[inline]
+    pub fn at(&self, run_s: f64) -> f64 {
+        self.relative * (self.origin_s + run_s).abs().max(self.floor_s)
+    }
+}
+
 /// The decision for a step starting at `time_s` from `state` (without
 /// latching anything: see [`advance`]). `tables` are the model's, for the
-/// DP modes; `tolerance_s` is that of the clock `time_s` comes from (see
-/// [`super::Model::set_time_tolerance`]).
+/// DP modes; `tolerance` is that of the clock `time_s` comes from. Inline:
+/// the fixed and external rules are a few moves, cheaper than a call.
+#[inline]
 pub fn decide(
     drivetrain: &Drivetrain,
     tables: &ModelTables,
     time_s: f64,
-    tolerance_s: f64,
+    tolerance: &TimeTolerance,
     state: &State,
     inputs: &Inputs,
 ) -> Decision {
@@ -47,6 +81,7 @@ pub fn decide(
             ratio: inputs.ratio_command,
         },
         ControlMode::DpSchedule => {
+            let tolerance_s = tolerance.at(time_s);
             schedule_decision(tables, drivetrain, time_s, tolerance_s, state, inputs)
         }
         ControlMode::DpPolicy => policy_decision(tables, drivetrain, state, inputs),
@@ -55,7 +90,8 @@ pub fn decide(
 
 /// Advances `state` from `time_s` by `duration_s` under the controller;
 /// returns the notices raised for the first time in this step.
-/// `tolerance_s` as for [`decide`].
+/// `tolerance` as for [`decide`]; a `dpSchedule` step judges its stage
+/// boundaries with the tolerance at its end.
 pub fn advance(
     drivetrain: &Drivetrain,
     tables: &ModelTables,
@@ -63,7 +99,7 @@ pub fn advance(
     inputs: &Inputs,
     time_s: f64,
     duration_s: f64,
-    tolerance_s: f64,
+    tolerance: &TimeTolerance,
 ) -> Notices {
     let params = &drivetrain.params;
     match params.control_mode {
@@ -74,11 +110,11 @@ pub fn advance(
             inputs,
             time_s,
             duration_s,
-            tolerance_s,
+            tolerance.at(time_s + duration_s),
         ),
         ControlMode::DpPolicy => policy_step(tables, drivetrain, state, inputs, duration_s),
         ControlMode::Fixed | ControlMode::External => {
-            let decision = decide(drivetrain, tables, time_s, tolerance_s, state, inputs);
+            let decision = decide(drivetrain, tables, time_s, tolerance, state, inputs);
             drivetrain.advance(state, inputs, &decision, duration_s);
             Notices::NONE
         }
