@@ -33,7 +33,7 @@ from .description import CYCLE, CYCLE_FILE, MODE, SPEED, TORQUE_DEMAND, Descript
 FMI_ERROR = 3
 WARNING_CATEGORY = "logWarning"
 
-# The electric vehicle of the `battery` objective (docs/optimiser.md, src/model/tables/
+# The electric vehicle of the `battery` objective (docs/optimiser.md, src/model/
 # objective.rs `ElectricVehicle`): the motor supplies the traction the PHHS leaves at this
 # efficiency and regenerates the braking it leaves, at the same efficiency, up to the
 # torque of braking at strength z = 0.1 at the wheels, m g z r. Per stage:
