@@ -7,6 +7,7 @@ use std::ffi::CStr;
 use crate::model::State;
 use crate::variables::{self, names, Access, VARIABLES};
 
+use super::call_log;
 use super::clock::seconds;
 use super::{Arg, Category, Function, Instance, Lifecycle, Status, EMPTY_C_STRING};
 
@@ -71,27 +72,51 @@ const NO_ASYNC: &str = "fmi2DoStep runs synchronously (canRunAsynchronuously = f
 impl Instance {
     /// `fmi2DoStep`. `noSetFMUStatePriorToCurrentPoint` needs no action: the
     /// FMU keeps no history for rollback beyond the saved FMU states.
+    ///
+    /// The step ends on the tick [`super::Clock::step_end`] gives; the model
+    /// advances by the ticks in between, from the time since the start of
+    /// the run (its time axis). A step that ends on the current tick (a
+    /// residual below the resolution) leaves the model as it is.
     #[inline(always)]
     pub fn do_step(
         &mut self,
         current_point_s: f64,
         step_s: f64,
-        _no_set_state_prior_to_current_point: bool,
+        no_set_state_prior_to_current_point: bool,
     ) -> Status {
         self.call(
             Function::DoStep,
-            || format!("currentCommunicationPoint = {current_point_s}, communicationStepSize = {step_s}"),
+            || {
+                format!(
+                    "currentCommunicationPoint = {}, communicationStepSize = {}, noSetFMUStatePriorToCurrentPoint = {}",
+                    call_log::real(current_point_s),
+                    call_log::real(step_s),
+                    call_log::boolean(no_set_state_prior_to_current_point)
+                )
+            },
             |inst| {
-                let end_ticks = inst.clock.step_end(current_point_s, step_s)?;
+                // The usual step ends after the current tick; only the
+                // checked path can end on it (a residual step), which
+                // leaves the model as it is.
+                let clock = &inst.clock;
+                let end_ticks = match clock.usual_step_end(current_point_s, step_s) {
+                    Some(end_ticks) => end_ticks,
+                    None => match clock.step_end_checked(current_point_s, step_s)? {
+                        end_ticks if end_ticks == clock.now_ticks => return Ok(Status::Ok),
+                        end_ticks => end_ticks,
+                    },
+                };
                 #[cfg(any(test, feature = "panic-hook"))]
                 if inst.model.inputs.torque_demand_nm == PANIC_TRIGGER_TORQUE_NM {
                     panic!("panic-hook: vehicle.torqueDemand is the panic trigger value");
                 }
                 let now_ticks = inst.clock.now_ticks;
                 let before = inst.model.state;
+                // The model judges a stage boundary near the step's end with
+                // the clock's tolerance there (set with the clock).
                 let notices = inst
                     .model
-                    .step(seconds(now_ticks), seconds(end_ticks - now_ticks));
+                    .step(inst.run_time_s, seconds(end_ticks - now_ticks));
                 // Finite but absurd inputs or parameters (a torque demand of
                 // 1e308 N.m) can overflow; refuse rather than report infinity.
                 if !is_finite(&inst.model.state) {
@@ -99,16 +124,18 @@ impl Instance {
                     inst.model.state = before;
                     return Err(format!(
                         "the step to {} s would make {name} non-finite: the inputs or parameters are far outside any physical range; no value was changed",
-                        seconds(end_ticks)
+                        call_log::real(seconds(end_ticks))
                     ));
                 }
                 inst.clock.now_ticks = end_ticks;
+                inst.run_time_s = inst.clock.run_time_s();
                 inst.outputs.invalidate();
                 // Each notice is raised once per run (the model keeps the record).
                 for notice in notices.iter() {
-                    let model = &inst.model;
-                    inst.log
-                        .message_with(Status::Warning, Category::Warning, || names::notice(&model.notice(notice)));
+                    let (model, clock) = (&inst.model, &inst.clock);
+                    inst.log.message_with(Status::Warning, Category::Warning, || {
+                        names::notice(&model.notice(notice), clock.start_s())
+                    });
                 }
                 Ok(if notices.is_empty() { Status::Ok } else { Status::Warning })
             },
@@ -427,3 +454,6 @@ mod tests {
         inst.do_step(0.0, 1e-3, true);
     }
 }
+
+#[cfg(test)]
+mod time_tests;

@@ -9,6 +9,7 @@
 use crate::model::Inputs;
 use crate::variables::{self, names, Access, Variable, VARIABLES};
 
+use super::call_log;
 use super::{Arg, BadArgument, Function, Instance, Lifecycle, Status};
 
 /// The variable with value reference `vr`, if its access fits `accepts`.
@@ -135,10 +136,7 @@ fn no_strings(vrs: &[u32]) -> Result<Status, String> {
 }
 
 fn describe(vrs: Arg<&[u32]>) -> String {
-    match vrs {
-        Ok(vrs) => format!("vr = {vrs:?}"),
-        Err(_) => "vr = NULL".to_owned(),
-    }
+    format!("vr = {}", call_log::integers(vrs))
 }
 
 /// The value references and values of a call, checked for NULL; `nvr` =
@@ -274,7 +272,7 @@ impl Instance {
     pub fn set_real(&mut self, vrs: Arg<&[u32]>, values: Arg<&[f64]>) -> Status {
         self.call(
             Function::SetReal,
-            || format!("{}, value = {values:?}", describe(vrs)),
+            || format!("{}, value = {}", describe(vrs), call_log::reals(values)),
             |inst| {
                 let (vrs, values) = both(vrs, values)?;
                 // The parameters are copied only when one is set: a master
@@ -318,7 +316,7 @@ impl Instance {
     pub fn set_integer(&mut self, vrs: Arg<&[u32]>, values: Arg<&[i32]>) -> Status {
         self.call(
             Function::SetInteger,
-            || format!("{}, value = {values:?}", describe(vrs)),
+            || format!("{}, value = {}", describe(vrs), call_log::integers(values)),
             |inst| {
                 let (vrs, values) = both(vrs, values)?;
                 let mut params = *inst.model.params();

@@ -12,7 +12,7 @@ pub mod tables;
 pub mod vehicle;
 
 pub use accumulator::Accumulator;
-pub use control::{ModelTables, Notice, TablesError};
+pub use control::{ModelTables, Notice, TablesError, TimeTolerance};
 pub use drivetrain::{Decision, Drivetrain, Energies, Mode, OperatingPoint, State};
 pub use memory::{ControlMemory, Notices};
 pub use params::{
@@ -32,6 +32,9 @@ pub struct Model {
     tables: ModelTables,
     pub inputs: Inputs,
     pub state: State,
+    /// The tolerance of the clock the model's times come from (see
+    /// [`Model::set_time_tolerance`]).
+    time_tolerance: TimeTolerance,
 }
 
 impl Default for Model {
@@ -51,6 +54,7 @@ impl Model {
             tables: ModelTables::for_params(&params),
             inputs: Inputs::default(),
             state,
+            time_tolerance: TimeTolerance::EXACT,
         }
     }
 
@@ -94,12 +98,24 @@ impl Model {
         self.tables.check().map_err(ModelError::Tables)
     }
 
+    /// Sets the tolerance of the clock the model's times come from: times
+    /// closer than it are one time, so a `dpSchedule` stage boundary within
+    /// it of a step's start or end is taken as that start or end
+    /// (docs/model.md, "Conventions"). [`TimeTolerance::EXACT`], the
+    /// default, for exact times; the schedule allows at least for the
+    /// rounding of multiples of a step. Set it whenever the clock's origin
+    /// changes; the model evaluates it at each time it compares.
+    pub fn set_time_tolerance(&mut self, tolerance: TimeTolerance) {
+        self.time_tolerance = tolerance;
+    }
+
     /// The controller's decision at `time_s` for the current state and inputs.
     pub fn decision(&self, time_s: f64) -> Decision {
         control::decide(
             &self.drivetrain,
             &self.tables,
             time_s,
+            &self.time_tolerance,
             &self.state,
             &self.inputs,
         )
@@ -125,10 +141,13 @@ impl Model {
             &self.inputs,
             time_s,
             duration_s,
+            &self.time_tolerance,
         )
     }
 
-    /// What the message of one notice returned by [`Model::step`] says.
+    /// What the message of one notice returned by [`Model::step`] says. Its
+    /// times count from the start of the run, as the model's do; the
+    /// instance words them on the importer's time axis too.
     pub fn notice(&self, notice: Notices) -> Notice {
         control::notice(notice, self.params(), &self.state.control, &self.tables)
     }

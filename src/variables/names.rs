@@ -38,7 +38,7 @@ pub fn model_error(error: &ModelError) -> String {
 }
 
 /// `control.mode = dpSchedule`.
-fn mode_setting(mode: ControlMode) -> String {
+pub fn mode_setting(mode: ControlMode) -> String {
     let name = FmuNames.name(ParamField::control_mode);
     let item = CONTROL_MODE_TYPE
         .item_name(mode as i32)
@@ -46,8 +46,25 @@ fn mode_setting(mode: ControlMode) -> String {
     format!("{name} = {item}")
 }
 
-/// The log message of a raised notice.
-pub fn notice(notice: &Notice) -> String {
+/// A time `run_s` after the start of the run, on the importer's time axis
+/// where the run started at `run_start_s`: `t = 123.000 s (23.000 s into the
+/// run)`, or `t = 23.000 s` for a run that started at 0.
+fn time_in_run(run_s: f64, run_start_s: f64) -> String {
+    if run_start_s == 0.0 {
+        format!("t = {run_s:.3} s")
+    } else {
+        format!(
+            "t = {:.3} s ({run_s:.3} s into the run)",
+            run_start_s + run_s
+        )
+    }
+}
+
+/// The log message of a raised notice. The notice's times count from the
+/// start of the run (the model's time axis); `run_start_s` is where the run
+/// started on the importer's, so that the message gives its times on that
+/// axis too.
+pub fn notice(notice: &Notice, run_start_s: f64) -> String {
     let mode = mode_setting(notice.mode);
     match notice.detail {
         NoticeDetail::DepartedFromCycle {
@@ -56,9 +73,10 @@ pub fn notice(notice: &Notice) -> String {
             speed_mps,
             cycle_speed_mps,
         } => format!(
-            "{mode}: at t = {time_s:.3} s the vehicle speed {speed_mps:.3} m/s departs from the baked \
-             {} cycle ({cycle_speed_mps:.3} m/s); the schedule stays closed-loop in the accumulator \
-             state but is no longer the optimum for this run",
+            "{mode}: at {} the vehicle speed {speed_mps:.3} m/s departs from the baked {} cycle \
+             ({cycle_speed_mps:.3} m/s); the schedule stays closed-loop in the accumulator state \
+             but is no longer the optimum for this run",
+            time_in_run(time_s, run_start_s),
             cycle.name()
         ),
         NoticeDetail::ParametersDiffer(Some(Mismatch {
@@ -74,9 +92,10 @@ pub fn notice(notice: &Notice) -> String {
             format!("{mode}: parameters differ from the DP tables'")
         }
         NoticeDetail::PastEndOfCycle { cycle, end_s } => format!(
-            "{mode}: the run goes on past the end of the baked {} cycle ({end_s} s); the clutch \
+            "{mode}: the run goes on past the end of the baked {} cycle (at {}); the clutch \
              stays open from there",
-            cycle.name()
+            cycle.name(),
+            time_in_run(end_s, run_start_s)
         ),
         NoticeDetail::Unknown(bits) => format!("{mode}: notice {bits:#04x}"),
     }
@@ -133,6 +152,39 @@ mod tests {
             input_error(&e),
             "input vehicle.speed: must be >= 0 (the model drives forwards), got -3 m/s"
         );
+    }
+
+    #[test]
+    fn notices_give_their_times_on_the_importers_axis_too() {
+        let departed = Notice {
+            mode: ControlMode::DpSchedule,
+            detail: NoticeDetail::DepartedFromCycle {
+                cycle: crate::model::Cycle::Jp1015,
+                time_s: 30.0,
+                speed_mps: 12.0,
+                cycle_speed_mps: 9.0,
+            },
+        };
+        let from_zero = notice(&departed, 0.0);
+        assert!(
+            from_zero.starts_with("control.mode = dpSchedule: at t = 30.000 s the vehicle speed"),
+            "{from_zero}"
+        );
+        let from_100 = notice(&departed, 100.0);
+        assert!(
+            from_100.contains("at t = 130.000 s (30.000 s into the run) the vehicle speed"),
+            "{from_100}"
+        );
+        let past_end = Notice {
+            mode: ControlMode::DpSchedule,
+            detail: NoticeDetail::PastEndOfCycle {
+                cycle: crate::model::Cycle::Jp1015,
+                end_s: 660.0,
+            },
+        };
+        assert!(notice(&past_end, 0.5).contains(
+            "past the end of the baked jp1015 cycle (at t = 660.500 s (660.000 s into the run))"
+        ));
     }
 
     /// The tables record the parameters under the names this build gives
